@@ -1,0 +1,34 @@
+"""Small helpers shared by the ``python -m harness`` sub-commands."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None = None) -> dict[str, float]:
+    """Turn ``["m", "1", "k", "100"]`` into ``{"m": 1.0, "k": 100.0}``.
+
+    ``allowed`` maps the accepted names to a short description; an unknown name, a missing value or a
+    value that is not a finite number raises ``argparse.ArgumentTypeError`` naming it.
+    """
+    tokens = tokens or []
+    if len(tokens) % 2:
+        raise argparse.ArgumentTypeError(
+            f"--start-values takes NAME VALUE pairs; {tokens[-1]!r} has no value"
+        )
+    values: dict[str, float] = {}
+    for name, text in zip(tokens[::2], tokens[1::2]):
+        if allowed is not None and name not in allowed:
+            known = ", ".join(sorted(allowed))
+            raise argparse.ArgumentTypeError(f"unknown start value {name!r}; allowed names: {known}")
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"start value {name}={text!r} is not a number"
+            ) from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"start value {name}={text!r} must be finite")
+        values[name] = value
+    return values
