@@ -1,0 +1,369 @@
+"""Exact piecewise-linear dynamics of the approach-and-touch plant (the paper's Section 2, eqs. (1)-(7)).
+
+A block of mass ``m`` at ``x1`` with velocity ``v`` carries a massless bumper on a spring ``k`` and a damper
+``c``; ``x2`` is the bumper's position relative to the block.  The wall stands where ``x1 + x2 = delta``.
+
+* Free flight (gap = delta - x1 - x2 > 0): ``m dv/dt = Q`` and the massless bumper relaxes,
+  ``c dx2/dt = -k x2`` (with ``c = 0`` it sits at ``x2 = 0``).
+* Contact (gap = 0): ``dx2/dt = -v`` and ``m dv/dt = k x2 - c v + Q``, i.e. ``m x2'' + c x2' + k x2 = -Q``.
+  The contact force is ``Fc = -k x2 - c x2' = -k x2 + c v``; the contact holds while ``Fc > 0``.
+
+With ``Q`` constant over an interval both modes have closed-form solutions, so a step is integrated exactly:
+every mode change inside it is located by bracketed root finding on those closed forms (each event function
+is first cut into monotone pieces at the analytically known zeros of its derivative, so no crossing can
+hide between samples), and the rest of the step continues in the new mode.
+
+Round-off at grazing: when a designed schedule makes the contact force only touch zero (the paper's 4-step
+strategy) the computed minimum lands within round-off of zero on either side.  The contact therefore opens
+only where ``Fc`` would fall below ``-force_tolerance``; above that it stays closed (as if the wall held the
+bumper with at most ``force_tolerance`` of adhesion) and the reported force is the computed one.  Likewise a
+touch of the wall with an approach speed whose impact force ``c * v_rel`` does not exceed
+``force_tolerance`` is a grazing touch, not an impact.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, replace
+
+from scipy.optimize import brentq
+
+ROOT_TIME_TOLERANCE = 1e-14  # absolute, s: brentq's xtol; with its rtol the located instant is good to ~1e-13 s
+MAX_MODE_CHANGES_PER_STEP = 10_000
+EPSILON = sys.float_info.epsilon
+
+
+@dataclass(frozen=True)
+class PlantParameters:
+    m: float = 1.0
+    k: float = 100.0
+    c: float = 2.0
+    delta: float = 0.1
+    force_tolerance: float = 1e-9
+
+
+@dataclass(frozen=True)
+class PlantState:
+    x1: float
+    x2: float
+    v: float
+    in_contact: bool
+    impacts: int = 0
+
+
+@dataclass(frozen=True)
+class ModeChange:
+    """A mode change located inside a step: ``time`` is measured from the start of the step."""
+
+    time: float
+    kind: str  # "contact" (onset, an impact) or "lift-off"
+
+
+PARAMETER_RULES = {
+    "m": ("m > 0", lambda value: value > 0),
+    "k": ("k > 0", lambda value: value > 0),
+    "c": ("c >= 0", lambda value: value >= 0),
+    "delta": ("any finite value", lambda value: True),
+    "force_tolerance": ("force_tolerance >= 0", lambda value: value >= 0),
+}
+
+
+def parameter_errors(params: PlantParameters) -> list[str]:
+    """Messages naming each invalid parameter, its value and the allowed range (empty when all are valid)."""
+    errors = []
+    for name, (allowed, is_valid) in PARAMETER_RULES.items():
+        value = getattr(params, name)
+        if not math.isfinite(value):
+            errors.append(f"{name} = {value!r} is not finite; allowed: {allowed}")
+        elif not is_valid(value):
+            errors.append(f"{name} = {value!r} is out of range; allowed: {allowed}")
+    return errors
+
+
+def gap(state: PlantState, params: PlantParameters) -> float:
+    return 0.0 if state.in_contact else params.delta - state.x1 - state.x2
+
+
+def contact_force(state: PlantState, params: PlantParameters) -> float:
+    """Eq. (4) in contact, ``Fc = -k x2 - c x2' = -k x2 + c v``; zero while apart."""
+    if not state.in_contact:
+        return 0.0
+    return -params.k * state.x2 + params.c * state.v
+
+
+def mechanical_energy(state: PlantState, params: PlantParameters) -> float:
+    """Kinetic energy of the block plus the energy stored in the sensor spring."""
+    return 0.5 * params.m * state.v**2 + 0.5 * params.k * state.x2**2
+
+
+def initial_state(x1: float, x2: float, v: float, Q: float, params: PlantParameters) -> PlantState:
+    """The state at the start time; raises ``ValueError`` if it cannot be a state of this plant.
+
+    With the bumper on the wall (gap 0) and a contact that closes under ``Q`` (see ``contact_closes``) the
+    plant starts in contact, and that contact counts as its first (``impacts = 1``).  With ``c = 0`` a free
+    bumper sits at ``x2 = 0`` at once.
+    """
+    for name, value in (("x1_start", x1), ("x2_start", x2), ("v_start", v)):
+        if not math.isfinite(value):
+            raise ValueError(f"{name} = {value!r} is not finite; allowed: any finite value")
+    start_gap = params.delta - x1 - x2
+    if start_gap < -4.0 * EPSILON * (abs(params.delta) + abs(x1) + abs(x2)):
+        raise ValueError(
+            f"x1_start + x2_start = {x1 + x2!r} puts the bumper {-start_gap!r} m into the wall at "
+            f"delta = {params.delta!r}; allowed: x1_start + x2_start <= delta"
+        )
+    if start_gap <= 0.0 and contact_closes(PlantState(x1, x2, v, False), Q, params):
+        return PlantState(params.delta - x2, x2, v, in_contact=True, impacts=1)
+    if params.c == 0.0:
+        x2 = 0.0
+    return PlantState(x1, x2, v, in_contact=False)
+
+
+# --- closed-form solutions of the two modes -------------------------------------------------------------
+
+
+def _damped_basis(t: float, sigma: float, omega_d_squared: float) -> tuple[float, float]:
+    """``(exp(-sigma t) C(t), exp(-sigma t) S(t))`` for the homogeneous solutions of the contact mode.
+
+    ``C`` and ``S`` solve ``u'' = -omega_d^2 u`` with ``C(0) = 1, C'(0) = 0`` and ``S(0) = 0, S'(0) = 1``:
+    cos and sin/omega_d when underdamped, cosh and sinh/mu when overdamped, 1 and t when critically damped.
+    Every solution of ``u'' + 2 sigma u' + omega_n^2 u = 0`` is ``exp(-sigma t) (u0 C + (u0' + sigma u0) S)``.
+    """
+    if omega_d_squared > 0.0:
+        omega_d = math.sqrt(omega_d_squared)
+        decay = math.exp(-sigma * t)
+        return decay * math.cos(omega_d * t), decay * math.sin(omega_d * t) / omega_d
+    if omega_d_squared < 0.0:
+        # Written with decaying exponentials only (mu < sigma), so nothing overflows for large t.
+        mu = math.sqrt(-omega_d_squared)
+        slow = math.exp((mu - sigma) * t)
+        fast = math.exp(-(mu + sigma) * t)
+        if mu * t < 0.5:
+            sinh_term = fast * math.expm1(2.0 * mu * t) / (2.0 * mu)  # no cancellation near critical damping
+        else:
+            sinh_term = (slow - fast) / (2.0 * mu)
+        return 0.5 * (slow + fast), sinh_term
+    decay = math.exp(-sigma * t)
+    return decay, decay * t
+
+
+@dataclass(frozen=True)
+class Oscillator:
+    """``u'' + 2 sigma u' + omega_n^2 u = 0`` for the contact mode: ``sigma = c/2m``, ``omega_n^2 = k/m``."""
+
+    sigma: float
+    omega_n_squared: float
+
+    @classmethod
+    def of(cls, params: PlantParameters) -> Oscillator:
+        return cls(params.c / (2.0 * params.m), params.k / params.m)
+
+    @property
+    def omega_d_squared(self) -> float:
+        return self.omega_n_squared - self.sigma**2
+
+    def solution(self, u0: float, du0: float, t: float) -> tuple[float, float]:
+        """Value and derivative at ``t`` of the homogeneous solution with ``u(0) = u0, u'(0) = du0``."""
+        basis_c, basis_s = _damped_basis(t, self.sigma, self.omega_d_squared)
+        value = u0 * basis_c + (du0 + self.sigma * u0) * basis_s
+        derivative = du0 * basis_c - (self.sigma * du0 + self.omega_n_squared * u0) * basis_s
+        return value, derivative
+
+    def zeros(self, u0: float, du0: float, t_end: float) -> list[float]:
+        """All zeros in ``(0, t_end)`` of the homogeneous solution with ``u(0) = u0, u'(0) = du0``."""
+        slope = du0 + self.sigma * u0  # u = exp(-sigma t) (u0 C + slope S)
+        w2 = self.omega_d_squared
+        if w2 > 0.0:
+            omega_d = math.sqrt(w2)
+            if u0 == 0.0 and slope == 0.0:
+                return []
+            # u0 cos(wt) + (slope/w) sin(wt) = R cos(wt - phase): zeros at wt = phase + pi/2 + n pi.
+            phase = math.atan2(slope / omega_d, u0)
+            first = math.ceil((-phase - 0.5 * math.pi) / math.pi)
+            zeros = []
+            n = first
+            while True:
+                t = (phase + 0.5 * math.pi + n * math.pi) / omega_d
+                if t >= t_end:
+                    break
+                if t > 0.0:
+                    zeros.append(t)
+                n += 1
+            return zeros
+        if w2 < 0.0:
+            mu = math.sqrt(-w2)
+            if slope == 0.0:
+                return []
+            ratio = -u0 * mu / slope  # tanh(mu t) = ratio
+            if 0.0 < ratio < 1.0:
+                t = math.atanh(ratio) / mu
+                return [t] if t < t_end else []
+            return []
+        if slope != 0.0 and 0.0 < -u0 / slope < t_end:
+            return [-u0 / slope]
+        return []
+
+
+def free_flight(state: PlantState, Q: float, t: float, params: PlantParameters) -> PlantState:
+    x1 = state.x1 + state.v * t + 0.5 * Q / params.m * t * t
+    x2 = state.x2 * math.exp(-params.k / params.c * t) if params.c > 0.0 else 0.0
+    return PlantState(x1, x2, state.v + Q / params.m * t, False, state.impacts)
+
+
+def in_contact(state: PlantState, Q: float, t: float, params: PlantParameters) -> PlantState:
+    """Contact mode: ``x2 = -Q/k + u`` with ``u`` a homogeneous solution, ``v = -x2'``, ``x1 = delta - x2``."""
+    x2_rest = -Q / params.k
+    u, du = Oscillator.of(params).solution(state.x2 - x2_rest, -state.v, t)
+    x2 = x2_rest + u
+    return PlantState(params.delta - x2, x2, -du, True, state.impacts)
+
+
+# --- event functions, each cut into monotone pieces ---------------------------------------------------
+
+
+def _free_gap_function(state: PlantState, Q: float, params: PlantParameters, start_gap: float):
+    """gap(t) in free flight, written as increments from ``start_gap`` so that gap(0) is exact."""
+    a = Q / params.m
+    if params.c > 0.0:
+        rate = params.k / params.c
+
+        def gap_at(t: float) -> float:
+            return start_gap - state.v * t - 0.5 * a * t * t - state.x2 * math.expm1(-rate * t)
+
+        def gap_rate(t: float) -> float:
+            return -state.v - a * t + rate * state.x2 * math.exp(-rate * t)
+
+    else:
+
+        def gap_at(t: float) -> float:
+            return start_gap - state.v * t - 0.5 * a * t * t
+
+        def gap_rate(t: float) -> float:
+            return -state.v - a * t
+
+    return gap_at, gap_rate
+
+
+def _free_gap_extrema(state: PlantState, Q: float, params: PlantParameters, t_end: float, gap_rate) -> list[float]:
+    """Zeros of gap'(t) in (0, t_end).  gap'' = -Q/m - (k/c)^2 x2 exp(-kt/c) is monotone, so gap' has at most
+    two zeros, one on each side of the (analytic) zero of gap''."""
+    a = Q / params.m
+    if params.c == 0.0 or state.x2 == 0.0:
+        return [t for t in ([-state.v / a] if a != 0.0 else []) if 0.0 < t < t_end]
+    rate = params.k / params.c
+    splits = [0.0]
+    curvature_zero_factor = -a / (rate * rate * state.x2)  # exp(-rate t) at the zero of gap''
+    if 0.0 < curvature_zero_factor < 1.0:
+        t_flex = -math.log(curvature_zero_factor) / rate
+        if t_flex < t_end:
+            splits.append(t_flex)
+    splits.append(t_end)
+    zeros = []
+    for lo, hi in zip(splits, splits[1:]):
+        f_lo, f_hi = gap_rate(lo), gap_rate(hi)
+        if f_lo == 0.0 and lo > 0.0:
+            zeros.append(lo)
+        elif f_lo * f_hi < 0.0:
+            zeros.append(brentq(gap_rate, lo, hi, xtol=ROOT_TIME_TOLERANCE))
+    return [t for t in zeros if 0.0 < t < t_end]
+
+
+def _pieces(t_end: float, interior_extrema: list[float]) -> list[tuple[float, float]]:
+    cuts = [0.0, *sorted(interior_extrema), t_end]
+    return [(lo, hi) for lo, hi in zip(cuts, cuts[1:]) if hi > lo]
+
+
+def _first_downward_crossing(function, pieces, threshold: float):
+    """First instant where ``function`` falls to zero on a piece where it ends at or below ``-threshold``.
+
+    Each piece is monotone; a crossing counts only on a piece that starts above zero (so a mode entered at
+    ``function = 0`` with the function rising is not left again at once)."""
+    for lo, hi in pieces:
+        f_lo, f_hi = function(lo), function(hi)
+        if f_lo > 0.0 and f_hi <= -threshold:
+            return lo, hi, brentq(function, lo, hi, xtol=ROOT_TIME_TOLERANCE)
+    return None
+
+
+def contact_closes(state: PlantState, Q: float, params: PlantParameters) -> bool:
+    """Whether a bumper touching the wall in ``state`` stays on it (the contact mode is consistent).
+
+    It does if the contact force it would carry is positive, or zero and rising (the block pressed against
+    the wall from rest; an elastic ``c = 0`` impact).  This is the dual of the gap opening: at a touch,
+    ``gap'' = -Fc'/c``, so a touch that the free flight would leave is one the contact mode rejects.
+    """
+    force = -params.k * state.x2 + params.c * state.v
+    if force > params.force_tolerance:
+        return True
+    force_rate = params.k * state.v + params.c * (params.k * state.x2 - params.c * state.v + Q) / params.m
+    return force >= -params.force_tolerance and force_rate > 0.0
+
+
+def _next_contact_onset(state: PlantState, Q: float, t_end: float, params: PlantParameters) -> float | None:
+    start_gap = params.delta - state.x1 - state.x2
+    touching_tolerance = 4.0 * EPSILON * (abs(params.delta) + abs(state.x1) + abs(state.x2))
+    gap_at, gap_rate = _free_gap_function(state, Q, params, start_gap)
+    for lo, hi in _pieces(t_end, _free_gap_extrema(state, Q, params, t_end, gap_rate)):
+        gap_lo, gap_hi = gap_at(lo), gap_at(hi)
+        if gap_lo <= touching_tolerance and gap_hi < gap_lo:
+            t_touch = lo  # on the wall already and moving into it
+        elif gap_lo > 0.0 and gap_hi <= 0.0:
+            t_touch = hi if gap_hi == 0.0 else brentq(gap_at, lo, hi, xtol=ROOT_TIME_TOLERANCE)
+        else:
+            continue
+        if contact_closes(free_flight(state, Q, t_touch, params), Q, params):
+            return t_touch
+    return None
+
+
+def _next_lift_off(state: PlantState, Q: float, t_end: float, params: PlantParameters) -> float | None:
+    # Fc(t) = Q + w(t) with w = -k u - c u' a homogeneous solution; so is w', whose zeros are analytic.
+    oscillator = Oscillator.of(params)
+    u0, du0 = state.x2 + Q / params.k, -state.v
+    ddu0 = -2.0 * oscillator.sigma * du0 - oscillator.omega_n_squared * u0
+    w0 = -params.k * u0 - params.c * du0
+    dw0 = -params.k * du0 - params.c * ddu0
+
+    def force_at(t: float) -> float:
+        return Q + oscillator.solution(w0, dw0, t)[0]
+
+    ddw0 = -2.0 * oscillator.sigma * dw0 - oscillator.omega_n_squared * w0
+    pieces = _pieces(t_end, oscillator.zeros(dw0, ddw0, t_end))
+    found = _first_downward_crossing(force_at, pieces, params.force_tolerance)
+    return None if found is None else found[2]
+
+
+# --- one exact step ---------------------------------------------------------------------------------------
+
+
+def advance(
+    state: PlantState, Q: float, step: float, params: PlantParameters
+) -> tuple[PlantState, list[ModeChange]]:
+    """Integrate exactly over ``step`` seconds with constant ``Q``; returns the new state and the mode changes
+    located inside the step (times from the step's start)."""
+    changes: list[ModeChange] = []
+    elapsed = 0.0
+    while True:
+        remaining = step - elapsed
+        if state.in_contact:
+            t_event = _next_lift_off(state, Q, remaining, params)
+        else:
+            t_event = _next_contact_onset(state, Q, remaining, params)
+        if t_event is None:
+            propagate = in_contact if state.in_contact else free_flight
+            return propagate(state, Q, remaining, params), changes
+        if len(changes) >= MAX_MODE_CHANGES_PER_STEP:
+            raise RuntimeError(
+                f"more than {MAX_MODE_CHANGES_PER_STEP} mode changes in one step of {step} s (chattering)"
+            )
+        elapsed += t_event
+        if state.in_contact:
+            state = in_contact(state, Q, t_event, params)
+            x2 = state.x2 if params.c > 0.0 else 0.0
+            state = PlantState(params.delta - x2, x2, state.v, False, state.impacts)
+            changes.append(ModeChange(elapsed, "lift-off"))
+        else:
+            state = free_flight(state, Q, t_event, params)
+            state = replace(state, x1=params.delta - state.x2, in_contact=True, impacts=state.impacts + 1)
+            changes.append(ModeChange(elapsed, "contact"))

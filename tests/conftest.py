@@ -1,0 +1,21 @@
+"""Shared fixtures: the FMUs built from fmu_src/ into a temporary folder, once per test session."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import build_fmu  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def built_fmus(tmp_path_factory) -> dict[str, Path]:
+    """Every model of build_fmu.MODELS built from the current sources (not dist/)."""
+    dest = tmp_path_factory.mktemp("fmus")
+    return {model.name: build_fmu.build(model, dest) for model in build_fmu.MODELS}

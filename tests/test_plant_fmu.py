@@ -1,0 +1,146 @@
+"""ContactPlant.fmu, built from the sources, run through FMPy."""
+
+from __future__ import annotations
+
+import csv
+import math
+import subprocess
+import sys
+
+import pytest
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+from fmu_runner import SlaveRunner
+
+
+@pytest.fixture
+def plant_fmu(built_fmus):
+    return built_fmus["ContactPlant"]
+
+
+def test_model_description_validates_and_carries_units(plant_fmu):
+    assert validate_fmu(str(plant_fmu)) == []
+    runner = SlaveRunner(plant_fmu)
+    try:
+        units = {name: v.unit for name, v in runner.variables.items()}
+        assert units["m"] == "kg" and units["c"] == "N.s/m" and units["Fc"] == "N" and units["v"] == "m/s"
+        defined = {unit.name for unit in runner.description.unitDefinitions}
+        assert {"kg", "N/m", "N.s/m", "m", "m/s", "N"} <= defined
+        assert runner.description.coSimulation.canGetAndSetFMUstate
+    finally:
+        runner.close()
+
+
+def test_fmpy_simulate_runs_the_fig2_case(plant_fmu, tmp_path):
+    out = tmp_path / "out.csv"
+    subprocess.run(
+        [sys.executable, "-m", "fmpy", "simulate", str(plant_fmu), "--start-values", "Q", "5",
+         "delta", "0.2", "--stop-time", "10", "--output-interval", "0.01", "--output-file", str(out)],
+        check=True, capture_output=True, text=True,
+    )
+    with out.open() as file:
+        rows = list(csv.DictReader(file))
+    assert int(rows[-1]["impacts"]) == 3
+    assert float(rows[-1]["x1"]) == pytest.approx(0.2 + 5 / 100, abs=1e-4)
+    first_contact = next(float(r["time"]) for r in rows if r["in_contact"] == "True")
+    assert 0.2828427 < first_contact <= 0.29
+
+
+def test_contact_onset_between_two_communication_points_1e9_apart(plant_fmu):
+    t_contact = math.sqrt(2 * 1.0 * 0.2 / 5.0)
+    runner = SlaveRunner(plant_fmu, {"Q": 5.0, "delta": 0.2}).finish_initialization()
+    try:
+        runner.step_to(t_contact - 1e-9)
+        assert runner.get("gap") > 0 and not runner.get("in_contact") and runner.get("Fc") == 0.0
+        runner.step_to(t_contact + 1e-9)
+        assert runner.get("in_contact") and runner.get("impacts") == 1
+        assert runner.get("Fc") == pytest.approx(2.0 * math.sqrt(2 * 5.0 * 0.2), rel=1e-6)  # c * v at impact
+    finally:
+        runner.close()
+
+
+def run_fmu(fmu, start_values, step, stop):
+    runner = SlaveRunner(fmu, start_values).finish_initialization()
+    names = ("x1", "x2", "v", "Fc", "impacts", "in_contact")
+    rows = [tuple(runner.get(n) for n in names)]
+    try:
+        for n in range(1, round(stop / step) + 1):
+            runner.step_to(n * step)
+            rows.append(tuple(runner.get(n) for n in names))
+    finally:
+        runner.close()
+    return rows
+
+
+def test_fmu_follows_eq_11_after_impact(plant_fmu):
+    v_a = 0.5
+    rows = run_fmu(plant_fmu, {"v_start": v_a, "x1_start": 0.1 - 0.02, "delta": 0.1}, 0.001, 0.1)
+    t_contact = 0.02 / v_a
+    omega_n, zeta = 10.0, 0.1
+    omega_d = omega_n * math.sqrt(1 - zeta**2)
+    for n, (_x1, x2, *_rest) in enumerate(rows):
+        t = n * 0.001 - t_contact
+        if t > 0:
+            assert x2 == pytest.approx(-v_a / omega_d * math.exp(-zeta * omega_n * t) * math.sin(omega_d * t),
+                                       abs=1e-13)
+
+
+def test_fmu_results_do_not_depend_on_the_communication_step(plant_fmu):
+    start = {"Q": 5.0, "delta": 0.2}
+    fine = run_fmu(plant_fmu, start, 1e-3, 2.0)
+    for step in (1e-1, 1e-2):
+        coarse = run_fmu(plant_fmu, start, step, 2.0)
+        stride = round(step / 1e-3)
+        for row, ref in zip(coarse, fine[::stride]):
+            assert row[4:] == ref[4:]
+            assert max(abs(a - b) for a, b in zip(row[:4], ref[:4])) < 1e-10
+
+
+def test_rollback_then_the_same_step_is_bit_identical(plant_fmu):
+    runner = SlaveRunner(plant_fmu, {"Q": 5.0, "delta": 0.2}).finish_initialization()
+    names = ("x1", "x2", "v", "gap", "Fc", "impacts", "in_contact")
+    try:
+        runner.step_to(0.25)
+        saved = runner.slave.getFMUstate()
+        runner.step_to(0.9)  # across an impact and a lift-off
+        first = [runner.get(n) for n in names]
+        runner.slave.setFMUstate(saved)
+        runner.time = 0.25
+        runner.set("Q", 5.0)
+        runner.step_to(0.9)
+        assert [runner.get(n) for n in names] == first
+        # the serialized state restores the same
+        serialized = runner.slave.serializeFMUstate(saved)
+        runner.slave.setFMUstate(runner.slave.deSerializeFMUstate(serialized))
+        runner.time = 0.25
+        runner.step_to(0.9)
+        assert [runner.get(n) for n in names] == first
+        runner.slave.freeFMUstate(saved)
+    finally:
+        runner.close()
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "allowed"),
+    [("m", 0.0, "m > 0"), ("m", -2.0, "m > 0"), ("k", 0.0, "k > 0"), ("c", -1.0, "c >= 0"),
+     ("delta", math.inf, "finite"), ("v_start", math.nan, "finite"), ("Q", math.nan, "finite")],
+)
+def test_bad_parameters_are_rejected_at_initialization_with_a_message(plant_fmu, name, value, allowed):
+    runner = SlaveRunner(plant_fmu, {name: value})
+    with pytest.raises(FMICallException):
+        runner.finish_initialization()
+    errors = [m.message for m in runner.log.problems()]
+    assert any(name in text and repr(value) in text and allowed in text for text in errors), errors
+
+
+def test_a_non_finite_input_fails_the_step_with_a_message(plant_fmu):
+    runner = SlaveRunner(plant_fmu).finish_initialization()
+    try:
+        runner.step_to(0.1)
+        runner.set("Q", math.inf)
+        with pytest.raises(FMICallException) as failure:
+            runner.step_to(0.2)
+        assert failure.value.status == 2  # fmi2Discard
+        assert any("Q = inf" in m.message for m in runner.log.problems())
+    finally:
+        runner.close()
