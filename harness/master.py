@@ -1,0 +1,473 @@
+"""An FMI 2.0 co-simulation master on FMPy that locates state and time events between FMUs.
+
+The system is a set of FMU instances, connections (output -> input), event indicators and time-event
+sources (see ``System``).  The master steps on the grid ``t_n = t0 + n h``, counted, never accumulated.
+
+Coupling.  At every communication point the outputs are exchanged in the order of direct feedthrough: an
+instance whose outputs depend directly on an input (as declared in its ModelStructure) reads that input
+first, so the controller answers a contact at the very instant it is seen.  Then every instance steps
+over the same interval with its inputs held (zero-order hold, Jacobi stepping).  Inputs therefore change
+only at communication points: an output that changes inside a step reaches its consumers at the end of the
+step.  That delay is what event location removes: the step is cut at the event, so the change happens at a
+communication point that lies on the event.
+
+Events.  Before a step it is shortened to the earliest announced time event (an output holding the absolute
+time of its FMU's next scheduled event).  After a step every indicator is compared with its value at the
+step's start; if one has crossed, every instance is rolled back (fmi2GetFMUstate before the step,
+fmi2SetFMUstate to retry) and the earliest crossing is located on the step size to ``tolerance``
+(``events.locate``).  The master then steps onto the event, exchanges the outputs and goes on.  An instance
+that cannot get and set its state leaves events to be detected at communication points only (a warning
+names it).  ``fixed_step=True`` does no cutting and no location, like the masters this one is compared with.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+
+from harness import events
+from harness.fmi_log import FmiLog
+
+
+class MasterError(RuntimeError):
+    """A co-simulation that cannot go on; ``result`` holds what was recorded until then (may be None)."""
+
+    def __init__(self, message: str, result: SimulationResult | None = None):
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass(frozen=True)
+class Instance:
+    name: str
+    fmu: Path | str
+    start_values: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: str  # "instance.output"
+    target: str  # "instance.input"
+
+
+@dataclass(frozen=True)
+class ParameterBinding:
+    """A (calculated) parameter of one instance that sets a parameter of another at initialization."""
+
+    source: str
+    target: str
+
+
+@dataclass(frozen=True)
+class EventIndicator:
+    """A state event where ``variable - level`` changes sign (Integer/Boolean: where it changes)."""
+
+    variable: str  # "instance.output"
+    direction: int = 0  # +1 rising, -1 falling, 0 both
+    level: float = 0.0
+
+
+@dataclass(frozen=True)
+class System:
+    instances: list[Instance]
+    connections: list[Connection] = field(default_factory=list)
+    indicators: list[EventIndicator] = field(default_factory=list)
+    time_events: list[str] = field(default_factory=list)  # outputs holding an absolute next-event time
+    bindings: list[ParameterBinding] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class LocatedEvent:
+    time: float
+    indicator: str  # the indicator's variable, or the time-event source
+    direction: int  # +1 rising, -1 falling, 0 for a time event
+    kind: str  # "state" or "time"
+
+
+@dataclass
+class Statistics:
+    do_step_calls: dict[str, int]
+    rollbacks: int = 0
+    location_trials: int = 0
+    steps: int = 0
+    events: list[LocatedEvent] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {
+            "do_step_calls": dict(self.do_step_calls),
+            "rollbacks": self.rollbacks,
+            "location_trials": self.location_trials,
+            "communication_steps": self.steps,
+            "events": [{"time": e.time, "indicator": e.indicator, "direction": e.direction, "kind": e.kind}
+                       for e in self.events],
+        }
+
+
+@dataclass
+class SimulationResult:
+    """``values``: structured array with ``time`` first, then ``instance.variable`` for every output."""
+
+    values: np.ndarray
+    statistics: Statistics
+    messages: list
+    complete: bool = True
+    error: str | None = None
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.values[name]
+
+
+def _split(qualified: str) -> tuple[str, str]:
+    instance, dot, variable = qualified.partition(".")
+    if not dot:
+        raise ValueError(f"{qualified!r} must be written instance.variable")
+    return instance, variable
+
+
+class _Slave:
+    """One FMU instance: FMU2Slave plus its variables, log and call counter."""
+
+    def __init__(self, spec: Instance, log: FmiLog):
+        path = Path(spec.fmu)
+        if not path.is_file():
+            raise MasterError(f"instance {spec.name!r}: FMU file {str(path)!r} does not exist")
+        try:
+            self.description = read_model_description(str(path))
+        except Exception as error:  # noqa: BLE001 - anything fmpy cannot read is not an FMU for us
+            raise MasterError(f"instance {spec.name!r}: {str(path)!r} is not a readable FMU: {error}") from error
+        if self.description.coSimulation is None:
+            raise MasterError(f"instance {spec.name!r}: {str(path)!r} has no Co-Simulation interface")
+        self.name = spec.name
+        self.path = path
+        self.variables = {v.name: v for v in self.description.modelVariables}
+        self.can_roll_back = bool(self.description.coSimulation.canGetAndSetFMUstate)
+        self.feedthrough_inputs = {
+            dep.name for unknown in self.description.outputs
+            for dep in (unknown.dependencies if unknown.dependencies is not None else self._inputs())
+            if dep.causality == "input"
+        }
+        self.outputs = [v for v in self.description.modelVariables if v.causality == "output"]
+        self.do_step_calls = 0
+        self.log = log
+        self.slave = FMU2Slave(guid=self.description.guid, unzipDirectory=extract(str(path)),
+                               modelIdentifier=self.description.coSimulation.modelIdentifier,
+                               instanceName=spec.name)
+        self.slave.instantiate(loggingOn=True, callbacks=log.callbacks)
+        self._by_type = {}
+        for v in self.outputs:
+            self._by_type.setdefault(v.type, []).append(v)
+
+    def _inputs(self):
+        return [v for v in self.description.modelVariables if v.causality == "input"]
+
+    def variable(self, name: str):
+        if name not in self.variables:
+            import difflib
+
+            close = difflib.get_close_matches(name, list(self.variables), n=4, cutoff=0.5)
+            hint = f"; close names: {', '.join(close)}" if close else ""
+            raise MasterError(f"instance {self.name!r} ({self.path.name}) has no variable {name!r}{hint}")
+        return self.variables[name]
+
+    def get(self, name: str):
+        v = self.variable(name)
+        vr = [v.valueReference]
+        if v.type == "Real":
+            return self.slave.getReal(vr)[0]
+        if v.type in ("Integer", "Enumeration"):
+            return self.slave.getInteger(vr)[0]
+        if v.type == "Boolean":
+            return bool(self.slave.getBoolean(vr)[0])
+        raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
+
+    def set(self, name: str, value) -> None:
+        v = self.variable(name)
+        vr = [v.valueReference]
+        if v.type == "Real":
+            self.slave.setReal(vr, [float(value)])
+        elif v.type in ("Integer", "Enumeration"):
+            self.slave.setInteger(vr, [int(value)])
+        elif v.type == "Boolean":
+            self.slave.setBoolean(vr, [bool(value)])
+        else:
+            raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
+
+    def output_values(self) -> dict[str, float]:
+        values = {}
+        for kind, variables in self._by_type.items():
+            refs = [v.valueReference for v in variables]
+            if kind == "Real":
+                got = self.slave.getReal(refs)
+            elif kind == "Boolean":
+                got = self.slave.getBoolean(refs)
+            else:
+                got = self.slave.getInteger(refs)
+            values.update({v.name: x for v, x in zip(variables, got)})
+        return values
+
+    def do_step(self, t: float, h: float) -> None:
+        self.do_step_calls += 1
+        self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h,
+                          noSetFMUStatePriorToCurrentPoint=False)
+
+
+class Master:
+    def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False):
+        if not (math.isfinite(step) and step > 0):
+            raise ValueError(f"step = {step!r}; allowed: a finite communication step > 0 s")
+        if not (math.isfinite(tolerance) and tolerance > 0):
+            raise ValueError(f"tolerance = {tolerance!r}; allowed: a finite event-time tolerance > 0 s")
+        self.system = system
+        self.step = step
+        self.tolerance = tolerance
+        self.fixed_step = fixed_step
+
+    # --- set-up ---------------------------------------------------------------------------------------
+
+    def _load(self) -> None:
+        self.log = FmiLog()
+        self.slaves: dict[str, _Slave] = {}
+        names = [spec.name for spec in self.system.instances]
+        if len(set(names)) != len(names):
+            raise MasterError(f"instance names must be unique: {names}")
+        for spec in self.system.instances:
+            self.slaves[spec.name] = _Slave(spec, self.log)
+        self.connections = [(self._ref(c.source, "output"), self._ref(c.target, "input"))
+                            for c in self.system.connections]
+        self.indicators = [(self._ref(i.variable, "output"), i) for i in self.system.indicators]
+        self.time_sources = [self._ref(name, "output") for name in self.system.time_events]
+        self.exchange_order = self._feedthrough_order()
+        self.roll_back = not self.fixed_step and bool(self.indicators)
+        if self.roll_back:
+            blind = [s.name for s in self.slaves.values() if not s.can_roll_back]
+            if blind:
+                warnings.warn(
+                    f"FMU instance(s) {blind} cannot get and set their state (canGetAndSetFMUstate=false): "
+                    "state events are detected at communication points only, up to one step late",
+                    stacklevel=3,
+                )
+                self.roll_back = False
+
+    def _ref(self, qualified: str, causality: str) -> tuple[_Slave, str]:
+        instance, variable = _split(qualified)
+        if instance not in self.slaves:
+            raise MasterError(f"{qualified!r} names instance {instance!r}; instances: {list(self.slaves)}")
+        slave = self.slaves[instance]
+        found = slave.variable(variable)
+        if causality == "input" and found.causality not in ("input", "parameter"):
+            raise MasterError(f"{qualified!r} is an {found.causality}, not an input")
+        if causality == "output" and found.causality not in ("output", "calculatedParameter", "local"):
+            raise MasterError(f"{qualified!r} is a {found.causality}; an output is needed here")
+        return slave, variable
+
+    def _feedthrough_order(self) -> list[tuple]:
+        """Connections sorted so that an instance's feedthrough inputs are set before its outputs are read."""
+        depends_on = {name: set() for name in self.slaves}
+        for (source, _), (target, variable) in self.connections:
+            if variable in target.feedthrough_inputs and source is not target:
+                depends_on[target.name].add(source.name)
+        order, visiting = [], set()
+
+        def visit(name, path):
+            if name in order:
+                return
+            if name in visiting:
+                raise MasterError(f"algebraic loop through direct feedthrough: {' -> '.join([*path, name])}")
+            visiting.add(name)
+            for other in sorted(depends_on[name]):
+                visit(other, [*path, name])
+            visiting.discard(name)
+            order.append(name)
+
+        for name in self.slaves:
+            visit(name, [])
+        rank = {name: i for i, name in enumerate(order)}
+        return sorted(self.connections, key=lambda c: rank[c[0][0].name])
+
+    def _initialize(self, t0: float, stop: float) -> None:
+        for slave in self.slaves.values():
+            slave.slave.setupExperiment(startTime=t0, stopTime=stop)
+            slave.slave.enterInitializationMode()
+        for spec in self.system.instances:
+            for name, value in spec.start_values.items():
+                self.slaves[spec.name].set(name, value)
+        bound_targets = {_split(b.target)[0] for b in self.system.bindings}
+        sources_first = sorted(self.slaves, key=lambda name: name in bound_targets)
+        for name in sources_first:
+            if name in bound_targets:
+                for binding in self.system.bindings:
+                    if _split(binding.target)[0] == name:
+                        source, variable = self._ref(binding.source, "output")
+                        target, target_variable = self._ref(binding.target, "input")
+                        target.set(target_variable, source.get(variable))
+            self._call(self.slaves[name], "exit initialization mode", lambda s: s.slave.exitInitializationMode())
+
+    # --- the loop -------------------------------------------------------------------------------------
+
+    def simulate(self, start_time: float = 0.0, stop_time: float = 1.0) -> SimulationResult:
+        if not (math.isfinite(start_time) and math.isfinite(stop_time) and stop_time > start_time):
+            raise ValueError(f"stop time {stop_time!r} must be finite and after the start time {start_time!r}")
+        self._load()
+        self.stats = Statistics({name: 0 for name in self.slaves})
+        self.rows: list[tuple] = []
+        self.columns = [f"{s.name}.{v.name}" for s in self.slaves.values() for v in s.outputs]
+        self.t0 = start_time
+        try:
+            self._initialize(start_time, stop_time)
+            self._run(start_time, stop_time)
+        except MasterError as error:
+            raise MasterError(str(error), self._result(complete=False, error=str(error))) from None
+        finally:
+            for slave in self.slaves.values():
+                self.stats.do_step_calls[slave.name] = slave.do_step_calls
+                try:
+                    slave.slave.terminate()
+                    slave.slave.freeInstance()
+                except Exception:  # noqa: BLE001 - an instance that failed may refuse to terminate
+                    pass
+        return self._result(complete=True)
+
+    def _run(self, start: float, stop: float) -> None:
+        h = self.step
+        t = start
+        n = 0  # index of the last grid point reached
+        self._exchange()
+        indicator_values = self._indicator_values()
+        self._record(t)
+        while t < stop - 1e-12 * max(1.0, abs(stop)):
+            grid_next = min(start + (n + 1) * h, stop)
+            target, source = grid_next, None
+            if not self.fixed_step:
+                for slave, variable in self.time_sources:
+                    when = slave.get(variable)
+                    if t + self._time_epsilon(t) < when < target - self._time_epsilon(target):
+                        target, source = when, f"{slave.name}.{variable}"
+            saved = self._save_states() if self.roll_back else None
+            self._step_all(t, target - t)
+            new_values = self._indicator_values()
+            crossing = self._first_crossing(indicator_values, new_values)
+            if crossing is not None and self.roll_back:
+                target, crossing = self._locate(t, target - t, saved, indicator_values, crossing)
+                source = None
+            if saved is not None:
+                self._free_states(saved)
+            if crossing is not None:  # (in fixed-step mode: detected, not located)
+                name, direction = crossing
+                self.stats.events.append(LocatedEvent(target, name, direction, "state"))
+            if source is not None:
+                self.stats.events.append(LocatedEvent(target, source, 0, "time"))
+                self._record(target, before_event_of=source)
+            t = target
+            self.stats.steps += 1
+            if t >= grid_next - self._time_epsilon(grid_next):
+                n += 1
+                t = grid_next
+            self._exchange()
+            indicator_values = self._indicator_values()
+            self._record(t)
+
+    def _time_epsilon(self, t: float) -> float:
+        return 8 * np.finfo(float).eps * max(1.0, abs(t))
+
+    def _locate(self, t, size, saved, values_at_start, crossing):
+        """Roll back and shrink the step onto the earliest crossing; leaves every instance at the event."""
+        self.stats.rollbacks += 1
+        first_name, _ = crossing
+        real_indicators = {i.variable: (s, v, i.level) for (s, v), i in self.indicators
+                           if s.variable(v).type == "Real"}
+        tracked = first_name if first_name in real_indicators else None
+        start_value = values_at_start[first_name] if tracked else None
+
+        def event_at(trial):
+            self._restore_states(saved)
+            self._step_all(t, trial)
+            self.stats.location_trials += 1
+            found = self._first_crossing(values_at_start, self._indicator_values())
+            return found is not None, tracked_value()
+
+        def tracked_value():
+            if not tracked:
+                return None
+            slave, variable, level = real_indicators[tracked]
+            return slave.get(variable) - level
+
+        end_value = tracked_value()
+        lo, hi, _ = events.locate(event_at, 0.0, start_value, size, end_value, self.tolerance)
+        # Step onto the event in two parts, recording the left limit at lo.
+        self._restore_states(saved)
+        if lo > 0.0:
+            self._step_all(t, lo)
+        self._record(t + hi)  # the left limit, stamped with the event's time
+        self._step_all(t + lo, hi - lo)
+        found = self._first_crossing(values_at_start, self._indicator_values())
+        return t + hi, (found if found is not None else crossing)
+
+    # --- helpers --------------------------------------------------------------------------------------
+
+    def _call(self, slave: _Slave, what: str, action):
+        try:
+            return action(slave)
+        except FMICallException as error:
+            told = [str(m) for m in self.log.problems(slave.name)]
+            detail = ("; FMU log: " + " | ".join(told)) if told else " (the FMU logged no message)"
+            raise MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {error}{detail}") \
+                from None
+
+    def _step_all(self, t: float, h: float) -> None:
+        for slave in self.slaves.values():
+            self._call(slave, f"doStep(t={t!r}, h={h!r})", lambda s: s.do_step(t, h))
+
+    def _exchange(self) -> None:
+        for (source, output), (target, variable) in self.exchange_order:
+            target.set(variable, source.get(output))
+
+    def _indicator_values(self) -> dict[str, float]:
+        return {indicator.variable: slave.get(variable) - indicator.level
+                for (slave, variable), indicator in self.indicators}
+
+    def _first_crossing(self, before: dict, after: dict):
+        for (slave, variable), indicator in self.indicators:
+            is_real = slave.variable(variable).type == "Real"
+            direction = events.crossed(before[indicator.variable], after[indicator.variable],
+                                       indicator.direction, is_real)
+            if direction:
+                return indicator.variable, direction
+        return None
+
+    def _save_states(self):
+        return {name: slave.slave.getFMUstate() for name, slave in self.slaves.items()}
+
+    def _restore_states(self, saved) -> None:
+        for name, slave in self.slaves.items():
+            slave.slave.setFMUstate(saved[name])
+
+    def _free_states(self, saved) -> None:
+        for name, slave in self.slaves.items():
+            slave.slave.freeFMUstate(saved[name])
+
+    def _record(self, t: float, before_event_of: str | None = None) -> None:
+        row = [t]
+        for slave in self.slaves.values():
+            values = slave.output_values()
+            if before_event_of is not None and before_event_of.startswith(slave.name + ".") and self.rows:
+                # at its time event an FMU's outputs jump: the left limit is what it held over the step
+                previous = dict(zip(self.columns, self.rows[-1][1:]))
+                values = {v.name: previous[f"{slave.name}.{v.name}"] for v in slave.outputs}
+            row.extend(values[v.name] for v in slave.outputs)
+        self.rows.append(tuple(row))
+
+    def _result(self, complete: bool, error: str | None = None) -> SimulationResult:
+        dtypes = [("time", np.float64)]
+        for slave in self.slaves.values():
+            for v in slave.outputs:
+                kind = {"Real": np.float64, "Boolean": np.bool_}.get(v.type, np.int64)
+                dtypes.append((f"{slave.name}.{v.name}", kind))
+        values = np.array(self.rows, dtype=dtypes)
+        return SimulationResult(values, self.stats, list(self.log.messages), complete, error)
