@@ -38,6 +38,7 @@ class Model:
 
 MODELS = (
     Model("ContactPlant", "plant", ("contact_plant_physics",)),
+    Model("BangBangController", "controller", ("bangbang_design", "bangbang_schedule")),
 )
 
 

@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness import design
+from harness import design, simulate_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m harness", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    simulate_cli.register_cli(commands)
     design.register_cli(commands)
     return parser
 

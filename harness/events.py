@@ -89,13 +89,14 @@ def next_trial(bracket: Bracket, tolerance: float = 0.0) -> float:
             estimate = _extrapolated_zero(bracket.before)
             distance = estimate - lo
             if distance <= 0.5 * tolerance:
-                guess = lo + 0.75 * tolerance  # converged: step just past the event to close the bracket
+                # converged: step just past the estimate to close the bracket, typically far inside the tolerance
+                guess = lo + distance + 0.05 * tolerance
             else:
                 guess = lo + distance * (0.5 if bracket.retained == -1 else 0.999)  # after an overshoot: halve
     if guess is None or not math.isfinite(guess) or not lo < guess < hi:
         guess = lo + 0.5 * width
-    margin = 1e-3 * width
-    return min(max(guess, lo + margin), hi - margin)
+    margin = 1e-3 * width if width > 4 * tolerance else 0.0
+    return min(max(guess, lo + margin), hi - margin) if margin else min(max(guess, lo), hi)
 
 
 def _extrapolated_zero(samples: list[tuple[float, float]]) -> float:

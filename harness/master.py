@@ -119,9 +119,22 @@ class SimulationResult:
     messages: list
     complete: bool = True
     error: str | None = None
+    parameters: dict[str, float] = field(default_factory=dict)  # "instance.name": value after initialization
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.values[name]
+
+
+def release(slave: FMU2Slave) -> None:
+    """fmi2Terminate and fmi2FreeInstance, leaving the shared library loaded.
+
+    FMPy's ``freeInstance`` also unloads the library; unloading one PythonFMU library while others that
+    share the embedded Python interpreter stay loaded now and then corrupts the heap at process exit.
+    """
+    try:
+        slave.terminate()
+    finally:
+        slave.fmi2FreeInstance(slave.component)
 
 
 def _split(qualified: str) -> tuple[str, str]:
@@ -155,6 +168,7 @@ class _Slave:
         }
         self.outputs = [v for v in self.description.modelVariables if v.causality == "output"]
         self.do_step_calls = 0
+        self.failed_fatally = False  # after fmi2Fatal no other call is allowed, not even fmi2FreeInstance
         self.log = log
         self.slave = FMU2Slave(guid=self.description.guid, unzipDirectory=extract(str(path)),
                                modelIdentifier=self.description.coSimulation.modelIdentifier,
@@ -233,7 +247,6 @@ class Master:
 
     def _load(self) -> None:
         self.log = FmiLog()
-        self.slaves: dict[str, _Slave] = {}
         names = [spec.name for spec in self.system.instances]
         if len(set(names)) != len(names):
             raise MasterError(f"instance names must be unique: {names}")
@@ -293,11 +306,13 @@ class Master:
 
     def _initialize(self, t0: float, stop: float) -> None:
         for slave in self.slaves.values():
-            slave.slave.setupExperiment(startTime=t0, stopTime=stop)
-            slave.slave.enterInitializationMode()
+            self._call(slave, "setup experiment", lambda s: s.slave.setupExperiment(startTime=t0, stopTime=stop))
+            self._call(slave, "enter initialization mode", lambda s: s.slave.enterInitializationMode())
         for spec in self.system.instances:
+            slave = self.slaves[spec.name]
             for name, value in spec.start_values.items():
-                self.slaves[spec.name].set(name, value)
+                self._call(slave, f"setting start value {name} = {value!r}",
+                           lambda s, name=name, value=value: s.set(name, value))
         bound_targets = {_split(b.target)[0] for b in self.system.bindings}
         sources_first = sorted(self.slaves, key=lambda name: name in bound_targets)
         for name in sources_first:
@@ -314,22 +329,26 @@ class Master:
     def simulate(self, start_time: float = 0.0, stop_time: float = 1.0) -> SimulationResult:
         if not (math.isfinite(start_time) and math.isfinite(stop_time) and stop_time > start_time):
             raise ValueError(f"stop time {stop_time!r} must be finite and after the start time {start_time!r}")
-        self._load()
-        self.stats = Statistics({name: 0 for name in self.slaves})
+        self.slaves = {}
+        self.stats = Statistics({})
         self.rows: list[tuple] = []
-        self.columns = [f"{s.name}.{v.name}" for s in self.slaves.values() for v in s.outputs]
-        self.t0 = start_time
+        self.parameters = {}
         try:
+            self._load()
+            self.stats = Statistics({name: 0 for name in self.slaves})
+            self.columns = [f"{s.name}.{v.name}" for s in self.slaves.values() for v in s.outputs]
             self._initialize(start_time, stop_time)
+            self.parameters = self._parameter_values()
             self._run(start_time, stop_time)
         except MasterError as error:
             raise MasterError(str(error), self._result(complete=False, error=str(error))) from None
         finally:
             for slave in self.slaves.values():
                 self.stats.do_step_calls[slave.name] = slave.do_step_calls
+                if slave.failed_fatally:
+                    continue
                 try:
-                    slave.slave.terminate()
-                    slave.slave.freeInstance()
+                    release(slave.slave)
                 except Exception:  # noqa: BLE001 - an instance that failed may refuse to terminate
                     pass
         return self._result(complete=True)
@@ -360,7 +379,10 @@ class Master:
                 self._free_states(saved)
             if crossing is not None:  # (in fixed-step mode: detected, not located)
                 name, direction = crossing
-                self.stats.events.append(LocatedEvent(target, name, direction, "state"))
+                previous = [e for e in self.stats.events if e.kind == "state"][-1:]
+                # two indicators of one event may cross a few ulps apart: that is still one event
+                if not previous or target - previous[0].time > self.tolerance or self.fixed_step:
+                    self.stats.events.append(LocatedEvent(target, name, direction, "state"))
             if source is not None:
                 self.stats.events.append(LocatedEvent(target, source, 0, "time"))
                 self._record(target, before_event_of=source)
@@ -371,7 +393,17 @@ class Master:
                 t = grid_next
             self._exchange()
             indicator_values = self._indicator_values()
+            if crossing is not None:
+                self._settle_on_new_side(indicator_values, crossing)
             self._record(t)
+
+    def _settle_on_new_side(self, values: dict, crossing: tuple[str, int]) -> None:
+        """Right after a located crossing a Real indicator can still sit at zero or, by round-off, on its old
+        side; it is taken to be on its new side, so that the same crossing is not found again at once."""
+        name, direction = crossing
+        slave, variable = next(ref for ref, indicator in self.indicators if indicator.variable == name)
+        if slave.variable(variable).type == "Real" and direction * values[name] <= 0:
+            values[name] = direction * 5e-324
 
     def _time_epsilon(self, t: float) -> float:
         return 8 * np.finfo(float).eps * max(1.0, abs(t))
@@ -400,12 +432,16 @@ class Master:
 
         end_value = tracked_value()
         lo, hi, _ = events.locate(event_at, 0.0, start_value, size, end_value, self.tolerance)
-        # Step onto the event in two parts, recording the left limit at lo.
+        # The left limit (the state at lo), recorded with the event's time; then the very step that was seen
+        # to cross (repeating it from the saved states gives the same result bit for bit).
         self._restore_states(saved)
         if lo > 0.0:
             self._step_all(t, lo)
-        self._record(t + hi)  # the left limit, stamped with the event's time
-        self._step_all(t + lo, hi - lo)
+            self._record(t + hi)
+            self._restore_states(saved)
+        else:
+            self._record(t + hi)
+        self._step_all(t, hi)
         found = self._first_crossing(values_at_start, self._indicator_values())
         return t + hi, (found if found is not None else crossing)
 
@@ -415,6 +451,7 @@ class Master:
         try:
             return action(slave)
         except FMICallException as error:
+            slave.failed_fatally = getattr(error, "status", None) == 4
             told = [str(m) for m in self.log.problems(slave.name)]
             detail = ("; FMU log: " + " | ".join(told)) if told else " (the FMU logged no message)"
             raise MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {error}{detail}") \
@@ -470,4 +507,12 @@ class Master:
                 kind = {"Real": np.float64, "Boolean": np.bool_}.get(v.type, np.int64)
                 dtypes.append((f"{slave.name}.{v.name}", kind))
         values = np.array(self.rows, dtype=dtypes)
-        return SimulationResult(values, self.stats, list(self.log.messages), complete, error)
+        return SimulationResult(values, self.stats, list(self.log.messages), complete, error, self.parameters)
+
+    def _parameter_values(self) -> dict[str, float]:
+        values = {}
+        for slave in self.slaves.values():
+            for v in slave.variables.values():
+                if v.causality in ("parameter", "calculatedParameter") and v.type in ("Real", "Integer", "Boolean"):
+                    values[f"{slave.name}.{v.name}"] = slave.get(v.name)
+        return values

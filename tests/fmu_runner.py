@@ -8,6 +8,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from harness.fmi_log import FmiLog
+from harness.master import release
 
 
 class SlaveRunner:
@@ -54,7 +55,4 @@ class SlaveRunner:
         self.time = t_next
 
     def close(self):
-        try:
-            self.slave.terminate()
-        finally:
-            self.slave.freeInstance()
+        release(self.slave)

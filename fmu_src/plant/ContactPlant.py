@@ -25,7 +25,7 @@ PARAMETERS = {  # name: (default, unit, description)
     "x1_start": (0.0, "m", "initial position of the block"),
     "x2_start": (0.0, "m", "initial position of the bumper relative to the block"),
     "v_start": (0.0, "m/s", "initial velocity of the block"),
-    "force_tolerance": (1e-9, "N", "contact opens only where Fc would fall below -force_tolerance (grazing)"),
+    "force_tolerance": (1e-6, "N", "contact opens only where Fc would fall below -force_tolerance (grazing)"),
 }
 OUTPUTS = {  # name: (unit or None, description)
     "x1": ("m", "position of the block"),
@@ -35,6 +35,8 @@ OUTPUTS = {  # name: (unit or None, description)
     "Fc": ("N", "contact force on the wall, -k x2 - c dx2/dt in contact, 0 apart"),
     "in_contact": (None, "true while the bumper is on the wall"),
     "impacts": (None, "number of contact onsets so far"),
+    "Fc_min": ("N", "smallest contact force since the last contact onset, exact between communication points "
+                    "(inf before the first contact)"),
 }
 
 
@@ -54,7 +56,7 @@ class ContactPlant(Fmi2Slave):
         self.register_variable(Real("Q", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
         self._state = None  # set by exit_initialization_mode
         self._time = 0.0
-        for name in ("x1", "x2", "v", "gap", "Fc"):
+        for name in ("x1", "x2", "v", "gap", "Fc", "Fc_min"):
             self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
                                         getter=lambda name=name: self._output(name)))
         self.register_variable(Boolean("in_contact", causality=Fmi2Causality.output,
@@ -79,6 +81,8 @@ class ContactPlant(Fmi2Slave):
             return gap(state, params)
         if name == "Fc":
             return contact_force(state, params)
+        if name == "Fc_min":
+            return state.min_contact_force
         return getattr(state, name)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -122,7 +126,7 @@ class ContactPlant(Fmi2Slave):
     def _get_fmu_state(self):
         s = self._state
         return {"time": self._time, "Q": self.Q,
-                "state": None if s is None else [s.x1, s.x2, s.v, s.in_contact, s.impacts]}
+                "state": None if s is None else [s.x1, s.x2, s.v, s.in_contact, s.impacts, s.min_contact_force]}
 
     def _set_fmu_state(self, saved):
         self._time = saved["time"]

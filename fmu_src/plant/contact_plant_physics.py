@@ -40,7 +40,7 @@ class PlantParameters:
     k: float = 100.0
     c: float = 2.0
     delta: float = 0.1
-    force_tolerance: float = 1e-9
+    force_tolerance: float = 1e-6
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,7 @@ class PlantState:
     v: float
     in_contact: bool
     impacts: int = 0
+    min_contact_force: float = math.inf  # smallest Fc since the last contact onset (exact, not sampled)
 
 
 @dataclass(frozen=True)
@@ -114,7 +115,8 @@ def initial_state(x1: float, x2: float, v: float, Q: float, params: PlantParamet
             f"delta = {params.delta!r}; allowed: x1_start + x2_start <= delta"
         )
     if start_gap <= 0.0 and contact_closes(PlantState(x1, x2, v, False), Q, params):
-        return PlantState(params.delta - x2, x2, v, in_contact=True, impacts=1)
+        return PlantState(params.delta - x2, x2, v, in_contact=True, impacts=1,
+                          min_contact_force=-params.k * x2 + params.c * v)
     if params.c == 0.0:
         x2 = 0.0
     return PlantState(x1, x2, v, in_contact=False)
@@ -208,7 +210,7 @@ class Oscillator:
 def free_flight(state: PlantState, Q: float, t: float, params: PlantParameters) -> PlantState:
     x1 = state.x1 + state.v * t + 0.5 * Q / params.m * t * t
     x2 = state.x2 * math.exp(-params.k / params.c * t) if params.c > 0.0 else 0.0
-    return PlantState(x1, x2, state.v + Q / params.m * t, False, state.impacts)
+    return replace(state, x1=x1, x2=x2, v=state.v + Q / params.m * t, in_contact=False)
 
 
 def in_contact(state: PlantState, Q: float, t: float, params: PlantParameters) -> PlantState:
@@ -216,7 +218,7 @@ def in_contact(state: PlantState, Q: float, t: float, params: PlantParameters) -
     x2_rest = -Q / params.k
     u, du = Oscillator.of(params).solution(state.x2 - x2_rest, -state.v, t)
     x2 = x2_rest + u
-    return PlantState(params.delta - x2, x2, -du, True, state.impacts)
+    return replace(state, x1=params.delta - x2, x2=x2, v=-du, in_contact=True)
 
 
 # --- event functions, each cut into monotone pieces ---------------------------------------------------
@@ -274,16 +276,19 @@ def _pieces(t_end: float, interior_extrema: list[float]) -> list[tuple[float, fl
     return [(lo, hi) for lo, hi in zip(cuts, cuts[1:]) if hi > lo]
 
 
-def _first_downward_crossing(function, pieces, threshold: float):
-    """First instant where ``function`` falls to zero on a piece where it ends at or below ``-threshold``.
+def _first_downward_crossing(function, pieces, threshold: float) -> tuple[float | None, float]:
+    """First instant where ``function`` falls to zero on a piece where it ends below ``-threshold``, and the
+    smallest value of ``function`` until then (``None`` and the minimum over all pieces if there is none).
 
-    Each piece is monotone; a crossing counts only on a piece that starts above zero (so a mode entered at
-    ``function = 0`` with the function rising is not left again at once)."""
+    Each piece is monotone, so its extremes are its ends; a crossing counts only on a piece that starts
+    above zero (so a mode entered at ``function = 0`` with the function rising is not left again at once)."""
+    smallest = math.inf
     for lo, hi in pieces:
         f_lo, f_hi = function(lo), function(hi)
-        if f_lo > 0.0 and f_hi <= -threshold:
-            return lo, hi, brentq(function, lo, hi, xtol=ROOT_TIME_TOLERANCE)
-    return None
+        if f_lo > 0.0 and f_hi < -threshold:
+            return brentq(function, lo, hi, xtol=ROOT_TIME_TOLERANCE), min(smallest, 0.0)
+        smallest = min(smallest, f_lo, f_hi)
+    return None, smallest
 
 
 def contact_closes(state: PlantState, Q: float, params: PlantParameters) -> bool:
@@ -317,7 +322,8 @@ def _next_contact_onset(state: PlantState, Q: float, t_end: float, params: Plant
     return None
 
 
-def _next_lift_off(state: PlantState, Q: float, t_end: float, params: PlantParameters) -> float | None:
+def _next_lift_off(state: PlantState, Q: float, t_end: float, params: PlantParameters) -> tuple[float | None, float]:
+    """The next lift-off within ``t_end`` (or None) and the smallest contact force until then."""
     # Fc(t) = Q + w(t) with w = -k u - c u' a homogeneous solution; so is w', whose zeros are analytic.
     oscillator = Oscillator.of(params)
     u0, du0 = state.x2 + Q / params.k, -state.v
@@ -330,8 +336,7 @@ def _next_lift_off(state: PlantState, Q: float, t_end: float, params: PlantParam
 
     ddw0 = -2.0 * oscillator.sigma * dw0 - oscillator.omega_n_squared * w0
     pieces = _pieces(t_end, oscillator.zeros(dw0, ddw0, t_end))
-    found = _first_downward_crossing(force_at, pieces, params.force_tolerance)
-    return None if found is None else found[2]
+    return _first_downward_crossing(force_at, pieces, params.force_tolerance)
 
 
 # --- one exact step ---------------------------------------------------------------------------------------
@@ -347,7 +352,8 @@ def advance(
     while True:
         remaining = step - elapsed
         if state.in_contact:
-            t_event = _next_lift_off(state, Q, remaining, params)
+            t_event, smallest_force = _next_lift_off(state, Q, remaining, params)
+            state = replace(state, min_contact_force=min(state.min_contact_force, smallest_force))
         else:
             t_event = _next_contact_onset(state, Q, remaining, params)
         if t_event is None:
@@ -361,9 +367,11 @@ def advance(
         if state.in_contact:
             state = in_contact(state, Q, t_event, params)
             x2 = state.x2 if params.c > 0.0 else 0.0
-            state = PlantState(params.delta - x2, x2, state.v, False, state.impacts)
+            state = replace(state, x1=params.delta - x2, x2=x2, in_contact=False)
             changes.append(ModeChange(elapsed, "lift-off"))
         else:
             state = free_flight(state, Q, t_event, params)
-            state = replace(state, x1=params.delta - state.x2, in_contact=True, impacts=state.impacts + 1)
+            onset_force = -params.k * state.x2 + params.c * state.v
+            state = replace(state, x1=params.delta - state.x2, in_contact=True, impacts=state.impacts + 1,
+                            min_contact_force=onset_force)
             changes.append(ModeChange(elapsed, "contact"))

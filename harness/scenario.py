@@ -1,0 +1,51 @@
+"""The approach-and-touch system: ContactPlant + BangBangController, wired as in the paper."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from harness.master import Connection, EventIndicator, Instance, ParameterBinding, System
+
+DIST = Path(__file__).resolve().parent.parent / "dist"
+PLANT_FMU = DIST / "ContactPlant.fmu"
+CONTROLLER_FMU = DIST / "BangBangController.fmu"
+
+# The paper's Figs. 3-6: delta = 0.1 m, the block starts at x1 = 0 with the strategy's approach velocity.
+DEFAULT_START_VALUES = {"plant.x1_start": 0.0, "plant.delta": 0.1}
+
+
+def approach_and_touch_system(
+    strategy: int = 4,
+    start_values: dict[str, float] | None = None,
+    plant_fmu: Path | str = PLANT_FMU,
+    controller_fmu: Path | str = CONTROLLER_FMU,
+) -> System:
+    """Plant and controller with plant.Fc -> controller.Fc and controller.Q -> plant.Q.
+
+    ``start_values`` uses ``instance.variable`` names.  Unless it sets ``plant.v_start``, the plant starts
+    with the controller's calculated ``v_approach`` (read after the controller's initialization).
+    Contact onsets are state events (``plant.gap`` falling, and ``plant.impacts`` as a counter so that
+    several onsets in one step are all found); with a positive ``controller.contact_threshold`` also the
+    crossing of that threshold by ``plant.Fc``.  The controller's switches are time events.
+    """
+    values = {**DEFAULT_START_VALUES, "controller.strategy": strategy, **(start_values or {})}
+    per_instance: dict[str, dict[str, float]] = {"plant": {}, "controller": {}}
+    for qualified, value in values.items():
+        instance, _, variable = qualified.partition(".")
+        if instance not in per_instance or not variable:
+            raise ValueError(f"start value {qualified!r}: names must be plant.<variable> or controller.<variable>")
+        per_instance[instance][variable] = value
+    bindings = [] if "v_start" in per_instance["plant"] else [
+        ParameterBinding("controller.v_approach", "plant.v_start")]
+    indicators = [EventIndicator("plant.gap", direction=-1), EventIndicator("plant.impacts")]
+    threshold = per_instance["controller"].get("contact_threshold", 0.0)
+    if threshold > 0:
+        indicators.append(EventIndicator("plant.Fc", direction=+1, level=threshold))
+    return System(
+        instances=[Instance("plant", plant_fmu, per_instance["plant"]),
+                   Instance("controller", controller_fmu, per_instance["controller"])],
+        connections=[Connection("plant.Fc", "controller.Fc"), Connection("controller.Q", "plant.Q")],
+        indicators=indicators,
+        time_events=["controller.next_event_time"],
+        bindings=bindings,
+    )
