@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness import design, simulate_cli
+from harness import design, reference, simulate_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -13,6 +13,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     simulate_cli.register_cli(commands)
     design.register_cli(commands)
+    reference.register_cli(commands)
     return parser
 
 

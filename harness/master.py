@@ -35,6 +35,8 @@ from fmpy.fmi2 import FMU2Slave
 from harness import events
 from harness.fmi_log import FmiLog
 
+MAX_EVENTS_AT_ONE_INSTANT = 20
+
 
 class MasterError(RuntimeError):
     """A co-simulation that cannot go on; ``result`` holds what was recorded until then (may be None)."""
@@ -357,6 +359,7 @@ class Master:
         h = self.step
         t = start
         n = 0  # index of the last grid point reached
+        repeats = 0  # crossings located within the tolerance of the previous event
         self._exchange()
         indicator_values = self._indicator_values()
         self._record(t)
@@ -383,6 +386,12 @@ class Master:
                 # two indicators of one event may cross a few ulps apart: that is still one event
                 if not previous or target - previous[0].time > self.tolerance or self.fixed_step:
                     self.stats.events.append(LocatedEvent(target, name, direction, "state"))
+                    repeats = 0
+                else:
+                    repeats += 1
+                    if repeats > MAX_EVENTS_AT_ONE_INSTANT:
+                        raise MasterError(f"indicator {name} crosses again and again at t = {target!r} "
+                                          "(chattering): the co-simulation cannot go on")
             if source is not None:
                 self.stats.events.append(LocatedEvent(target, source, 0, "time"))
                 self._record(target, before_event_of=source)
@@ -398,11 +407,12 @@ class Master:
             self._record(t)
 
     def _settle_on_new_side(self, values: dict, crossing: tuple[str, int]) -> None:
-        """Right after a located crossing a Real indicator can still sit at zero or, by round-off, on its old
-        side; it is taken to be on its new side, so that the same crossing is not found again at once."""
+        """Right after a located crossing a Real indicator can still sit, by round-off, on its old side; it is
+        taken to be on its new side, so that the same crossing is not found again at once.  (Exactly zero is
+        a side of its own: a gap clamped at zero in contact.)"""
         name, direction = crossing
         slave, variable = next(ref for ref, indicator in self.indicators if indicator.variable == name)
-        if slave.variable(variable).type == "Real" and direction * values[name] <= 0:
+        if slave.variable(variable).type == "Real" and direction * values[name] < 0:
             values[name] = direction * 5e-324
 
     def _time_epsilon(self, t: float) -> float:

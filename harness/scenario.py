@@ -24,9 +24,10 @@ def approach_and_touch_system(
 
     ``start_values`` uses ``instance.variable`` names.  Unless it sets ``plant.v_start``, the plant starts
     with the controller's calculated ``v_approach`` (read after the controller's initialization).
-    Contact onsets are state events (``plant.gap`` falling, and ``plant.impacts`` as a counter so that
-    several onsets in one step are all found); with a positive ``controller.contact_threshold`` also the
-    crossing of that threshold by ``plant.Fc``.  The controller's switches are time events.
+    Contact onsets and lift-offs are state events (``plant.gap`` falling and rising, and ``plant.impacts``,
+    a counter, so that several onsets in one step are all found); with a positive
+    ``controller.contact_threshold`` also the crossing of that threshold by ``plant.Fc``.  The controller's
+    switches are time events.
     """
     values = {**DEFAULT_START_VALUES, "controller.strategy": strategy, **(start_values or {})}
     per_instance: dict[str, dict[str, float]] = {"plant": {}, "controller": {}}
@@ -37,7 +38,7 @@ def approach_and_touch_system(
         per_instance[instance][variable] = value
     bindings = [] if "v_start" in per_instance["plant"] else [
         ParameterBinding("controller.v_approach", "plant.v_start")]
-    indicators = [EventIndicator("plant.gap", direction=-1), EventIndicator("plant.impacts")]
+    indicators = [EventIndicator("plant.gap"), EventIndicator("plant.impacts")]
     threshold = per_instance["controller"].get("contact_threshold", 0.0)
     if threshold > 0:
         indicators.append(EventIndicator("plant.Fc", direction=+1, level=threshold))

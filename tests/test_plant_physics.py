@@ -193,3 +193,18 @@ def test_invalid_parameters_are_named_with_their_range(field, value, allowed):
 def test_a_bumper_started_inside_the_wall_is_rejected():
     with pytest.raises(ValueError, match="into the wall"):
         physics.initial_state(0.2, 0.0, 0.0, 0.0, PAPER)
+
+
+@pytest.mark.parametrize("after", [1e-12, 1e-10, 1e-8])
+def test_lift_off_does_not_depend_on_where_a_step_ends(after):
+    # A step that ends just after Fc crosses zero (the dip not yet below -force_tolerance) must open the
+    # contact at the same instant as a step that spans the whole dip.
+    params = physics.PlantParameters(delta=0.2)
+    start = physics.initial_state(0.0, 0.0, 0.0, 5.0, params)
+    at_0_66, _ = physics.advance(start, 5.0, 0.66, params)
+    _, whole = physics.advance(at_0_66, 5.0, 0.1, params)
+    t_lift = whole[0].time
+    end, changes = physics.advance(at_0_66, 5.0, t_lift + after, params)
+    assert [c.kind for c in changes] == ["lift-off"] and not end.in_contact
+    assert changes[0].time == pytest.approx(t_lift, abs=1e-13)
+    assert physics.gap(end, params) > 0

@@ -126,7 +126,8 @@ class ContactPlant(Fmi2Slave):
     def _get_fmu_state(self):
         s = self._state
         return {"time": self._time, "Q": self.Q,
-                "state": None if s is None else [s.x1, s.x2, s.v, s.in_contact, s.impacts, s.min_contact_force]}
+                "state": None if s is None else [s.x1, s.x2, s.v, s.in_contact, s.impacts, s.min_contact_force,
+                                                 s.gap]}
 
     def _set_fmu_state(self, saved):
         self._time = saved["time"]

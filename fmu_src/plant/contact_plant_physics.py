@@ -51,6 +51,9 @@ class PlantState:
     in_contact: bool
     impacts: int = 0
     min_contact_force: float = math.inf  # smallest Fc since the last contact onset (exact, not sampled)
+    # The gap, carried in free flight in increment form so that a gap just opening is exact to its own
+    # precision rather than to that of delta - x1 - x2; None: take delta - x1 - x2.
+    gap: float | None = None
 
 
 @dataclass(frozen=True)
@@ -83,7 +86,9 @@ def parameter_errors(params: PlantParameters) -> list[str]:
 
 
 def gap(state: PlantState, params: PlantParameters) -> float:
-    return 0.0 if state.in_contact else params.delta - state.x1 - state.x2
+    if state.in_contact:
+        return 0.0
+    return params.delta - state.x1 - state.x2 if state.gap is None else state.gap
 
 
 def contact_force(state: PlantState, params: PlantParameters) -> float:
@@ -210,7 +215,8 @@ class Oscillator:
 def free_flight(state: PlantState, Q: float, t: float, params: PlantParameters) -> PlantState:
     x1 = state.x1 + state.v * t + 0.5 * Q / params.m * t * t
     x2 = state.x2 * math.exp(-params.k / params.c * t) if params.c > 0.0 else 0.0
-    return replace(state, x1=x1, x2=x2, v=state.v + Q / params.m * t, in_contact=False)
+    gap_at, _ = _free_gap_function(state, Q, params, gap(state, params))
+    return replace(state, x1=x1, x2=x2, v=state.v + Q / params.m * t, in_contact=False, gap=gap_at(t))
 
 
 def in_contact(state: PlantState, Q: float, t: float, params: PlantParameters) -> PlantState:
@@ -218,7 +224,7 @@ def in_contact(state: PlantState, Q: float, t: float, params: PlantParameters) -
     x2_rest = -Q / params.k
     u, du = Oscillator.of(params).solution(state.x2 - x2_rest, -state.v, t)
     x2 = x2_rest + u
-    return replace(state, x1=params.delta - x2, x2=x2, v=-du, in_contact=True)
+    return replace(state, x1=params.delta - x2, x2=x2, v=-du, in_contact=True, gap=0.0)
 
 
 # --- event functions, each cut into monotone pieces ---------------------------------------------------
@@ -276,21 +282,6 @@ def _pieces(t_end: float, interior_extrema: list[float]) -> list[tuple[float, fl
     return [(lo, hi) for lo, hi in zip(cuts, cuts[1:]) if hi > lo]
 
 
-def _first_downward_crossing(function, pieces, threshold: float) -> tuple[float | None, float]:
-    """First instant where ``function`` falls to zero on a piece where it ends below ``-threshold``, and the
-    smallest value of ``function`` until then (``None`` and the minimum over all pieces if there is none).
-
-    Each piece is monotone, so its extremes are its ends; a crossing counts only on a piece that starts
-    above zero (so a mode entered at ``function = 0`` with the function rising is not left again at once)."""
-    smallest = math.inf
-    for lo, hi in pieces:
-        f_lo, f_hi = function(lo), function(hi)
-        if f_lo > 0.0 and f_hi < -threshold:
-            return brentq(function, lo, hi, xtol=ROOT_TIME_TOLERANCE), min(smallest, 0.0)
-        smallest = min(smallest, f_lo, f_hi)
-    return None, smallest
-
-
 def contact_closes(state: PlantState, Q: float, params: PlantParameters) -> bool:
     """Whether a bumper touching the wall in ``state`` stays on it (the contact mode is consistent).
 
@@ -306,7 +297,7 @@ def contact_closes(state: PlantState, Q: float, params: PlantParameters) -> bool
 
 
 def _next_contact_onset(state: PlantState, Q: float, t_end: float, params: PlantParameters) -> float | None:
-    start_gap = params.delta - state.x1 - state.x2
+    start_gap = gap(state, params)
     touching_tolerance = 4.0 * EPSILON * (abs(params.delta) + abs(state.x1) + abs(state.x2))
     gap_at, gap_rate = _free_gap_function(state, Q, params, start_gap)
     for lo, hi in _pieces(t_end, _free_gap_extrema(state, Q, params, t_end, gap_rate)):
@@ -323,20 +314,41 @@ def _next_contact_onset(state: PlantState, Q: float, t_end: float, params: Plant
 
 
 def _next_lift_off(state: PlantState, Q: float, t_end: float, params: PlantParameters) -> tuple[float | None, float]:
-    """The next lift-off within ``t_end`` (or None) and the smallest contact force until then."""
-    # Fc(t) = Q + w(t) with w = -k u - c u' a homogeneous solution; so is w', whose zeros are analytic.
+    """The next lift-off within ``t_end`` (or None) and the smallest contact force until then.
+
+    Fc(t) = Q + w(t) with w = -k u - c u' a homogeneous solution of the contact mode; so is w', whose zeros
+    (the extrema of Fc) are analytic.  Whether a fall of Fc through zero opens the contact depends on how
+    deep the whole dip goes (below ``-force_tolerance`` or not), so each monotone piece is followed to its
+    true end, past the end of the step if need be: the decision cannot depend on where a step ends.
+    """
     oscillator = Oscillator.of(params)
     u0, du0 = state.x2 + Q / params.k, -state.v
     ddu0 = -2.0 * oscillator.sigma * du0 - oscillator.omega_n_squared * u0
     w0 = -params.k * u0 - params.c * du0
     dw0 = -params.k * du0 - params.c * ddu0
+    ddw0 = -2.0 * oscillator.sigma * dw0 - oscillator.omega_n_squared * w0
 
     def force_at(t: float) -> float:
-        return Q + oscillator.solution(w0, dw0, t)[0]
+        return Q if t == math.inf else Q + oscillator.solution(w0, dw0, t)[0]
 
-    ddw0 = -2.0 * oscillator.sigma * dw0 - oscillator.omega_n_squared * w0
-    pieces = _pieces(t_end, oscillator.zeros(dw0, ddw0, t_end))
-    return _first_downward_crossing(force_at, pieces, params.force_tolerance)
+    # extrema up to one half period past the step (underdamped) or all of them (at most one otherwise)
+    horizon = t_end + math.pi / math.sqrt(oscillator.omega_d_squared) if oscillator.omega_d_squared > 0 else math.inf
+    extrema = [t for t in oscillator.zeros(dw0, ddw0, horizon) if t > 0.0]
+    cuts = [0.0, *extrema]
+    if cuts[-1] < t_end or oscillator.omega_d_squared <= 0:
+        cuts.append(math.inf)  # the last piece runs to the steady state, Fc -> Q
+    smallest = math.inf
+    for lo, hi in zip(cuts, cuts[1:]):
+        if lo >= t_end:
+            break
+        f_lo, f_hi = force_at(lo), force_at(hi)
+        f_end = force_at(min(hi, t_end))
+        if f_lo > 0.0 and f_hi < -params.force_tolerance:  # this dip opens the contact
+            if f_end > 0.0:
+                return None, min(smallest, f_lo, f_end)  # ... after the end of the step
+            return brentq(force_at, lo, min(hi, t_end), xtol=ROOT_TIME_TOLERANCE), min(smallest, 0.0)
+        smallest = min(smallest, f_lo, f_end)
+    return None, smallest
 
 
 # --- one exact step ---------------------------------------------------------------------------------------
@@ -367,11 +379,11 @@ def advance(
         if state.in_contact:
             state = in_contact(state, Q, t_event, params)
             x2 = state.x2 if params.c > 0.0 else 0.0
-            state = replace(state, x1=params.delta - x2, x2=x2, in_contact=False)
+            state = replace(state, x1=params.delta - x2, x2=x2, in_contact=False, gap=0.0)
             changes.append(ModeChange(elapsed, "lift-off"))
         else:
             state = free_flight(state, Q, t_event, params)
             onset_force = -params.k * state.x2 + params.c * state.v
             state = replace(state, x1=params.delta - state.x2, in_contact=True, impacts=state.impacts + 1,
-                            min_contact_force=onset_force)
+                            min_contact_force=onset_force, gap=0.0)
             changes.append(ModeChange(elapsed, "contact"))
