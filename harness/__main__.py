@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness import design, reference, simulate_cli
+from harness import design, figures, reference, simulate_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -14,6 +14,7 @@ def build_parser() -> argparse.ArgumentParser:
     simulate_cli.register_cli(commands)
     design.register_cli(commands)
     reference.register_cli(commands)
+    figures.register_cli(commands)
     return parser
 
 

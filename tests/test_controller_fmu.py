@@ -27,7 +27,7 @@ def test_model_description_validates_with_units_and_feedthrough(controller_fmu):
     assert validate_fmu(str(controller_fmu)) == []
     info = subprocess.run([sys.executable, "-m", "fmpy", "info", str(controller_fmu)], check=True,
                           capture_output=True, text=True).stdout
-    assert "m/s" in info or "N" in info
+    assert any(line.split()[:1] == ["Q"] and " N " in line for line in info.splitlines())
     runner = SlaveRunner(controller_fmu)
     try:
         variables = runner.variables

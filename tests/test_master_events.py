@@ -185,3 +185,16 @@ def test_bad_step_and_times_are_rejected():
         Master(System(instances=[]), step=-0.1)
     with pytest.raises(ValueError, match="stop time"):
         Master(System(instances=[])).simulate(1.0, 0.5)
+
+
+def test_an_fmu_that_cannot_roll_back_gets_communication_point_detection_and_a_warning(tmp_path):
+    plain = FmuBuilder.build_FMU(TEST_FMUS / "CrossingSine.py", dest=tmp_path)  # canGetAndSetFMUstate=false
+    system = System(instances=[Instance("sine", plain, {"omega": 7.0, "bias": -0.3})],
+                    indicators=[EventIndicator("sine.y")])
+    with pytest.warns(UserWarning, match=r"\['sine'\] cannot get and set their state"):
+        result = Master(system, step=0.01).simulate(0.0, 1.0)
+    detected = [e.time for e in result.statistics.events]
+    expected = [t for t, _ in sine_zeros(7.0, -0.3, 1.0)]
+    assert len(detected) == len(expected) and result.statistics.rollbacks == 0
+    assert all(0 <= t - t_ref <= 0.01 + 1e-12 for t, t_ref in zip(detected, expected))
+    assert all(abs(t / 0.01 - round(t / 0.01)) < 1e-9 for t in detected)  # on the grid

@@ -144,3 +144,54 @@ def test_a_non_finite_input_fails_the_step_with_a_message(plant_fmu):
         assert any("Q = inf" in m.message for m in runner.log.problems())
     finally:
         runner.close()
+
+
+def test_fmu_free_flight_is_a_parabola_with_a_relaxing_bumper(plant_fmu):
+    runner = SlaveRunner(plant_fmu, {"delta": 10.0, "x1_start": 0.3, "x2_start": 0.02, "v_start": -0.4, "Q": 2.5})
+    runner.finish_initialization()
+    try:
+        for t in (0.01, 0.37, 1.0):
+            runner.step_to(t)
+            assert runner.get("x1") == pytest.approx(0.3 - 0.4 * t + 0.5 * 2.5 * t**2, abs=1e-14)
+            assert runner.get("x2") == pytest.approx(0.02 * math.exp(-100.0 / 2.0 * t), abs=1e-16)
+            assert runner.get("v") == pytest.approx(-0.4 + 2.5 * t, abs=1e-14)
+    finally:
+        runner.close()
+
+
+@pytest.mark.parametrize("c", [2.0, 20.0, 50.0])  # under-, critically and overdamped
+def test_fmu_contact_from_rest_under_a_constant_push(plant_fmu, c):
+    m, k, Q = 1.0, 100.0, 5.0
+    runner = SlaveRunner(plant_fmu, {"c": c, "x1_start": 0.1, "Q": Q}).finish_initialization()
+    sigma, omega_n = c / (2 * m), math.sqrt(k / m)
+    try:
+        assert runner.get("in_contact") and runner.get("impacts") == 1
+        for t in (0.05, 0.3, 1.7):
+            runner.step_to(t)
+            if c < 20.0:
+                omega_d = math.sqrt(omega_n**2 - sigma**2)
+                homogeneous = math.exp(-sigma * t) * (math.cos(omega_d * t) + sigma / omega_d * math.sin(omega_d * t))
+            elif c == 20.0:
+                homogeneous = math.exp(-sigma * t) * (1 + sigma * t)
+            else:
+                mu = math.sqrt(sigma**2 - omega_n**2)
+                r1, r2 = -sigma + mu, -sigma - mu
+                homogeneous = (r2 * math.exp(r1 * t) - r1 * math.exp(r2 * t)) / (r2 - r1)
+            assert runner.get("x2") == pytest.approx(-Q / k * (1 - homogeneous), abs=1e-15)
+    finally:
+        runner.close()
+
+
+def test_fmu_elastic_bouncing_conserves_energy(plant_fmu):
+    Q, delta, k = 3.0, 0.05, 100.0
+    runner = SlaveRunner(plant_fmu, {"c": 0.0, "delta": delta, "Q": Q}).finish_initialization()
+    try:
+        drifts = []
+        for n in range(1, 2001):
+            runner.step_to(n * 0.01)
+            energy = 0.5 * runner.get("v") ** 2 + 0.5 * k * runner.get("x2") ** 2 - Q * runner.get("x1")
+            drifts.append(abs(energy) / (Q * delta))
+        assert runner.get("impacts") > 25
+        assert max(drifts) < 1e-9
+    finally:
+        runner.close()
