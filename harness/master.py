@@ -365,19 +365,16 @@ class Master:
         self._record(t)
         while t < stop - 1e-12 * max(1.0, abs(stop)):
             grid_next = min(start + (n + 1) * h, stop)
-            target, source = grid_next, None
+            target, firing = grid_next, []
             if not self.fixed_step:
-                for slave, variable in self.time_sources:
-                    when = slave.get(variable)
-                    if t + self._time_epsilon(t) < when < target - self._time_epsilon(target):
-                        target, source = when, f"{slave.name}.{variable}"
+                target, firing = self._next_time_events(t, grid_next)
             saved = self._save_states() if self.roll_back else None
             self._step_all(t, target - t)
             new_values = self._indicator_values()
             crossing = self._first_crossing(indicator_values, new_values)
             if crossing is not None and self.roll_back:
                 target, crossing = self._locate(t, target - t, saved, indicator_values, crossing)
-                source = None
+                firing = []
             if saved is not None:
                 self._free_states(saved)
             if crossing is not None:  # (in fixed-step mode: detected, not located)
@@ -392,9 +389,9 @@ class Master:
                     if repeats > MAX_EVENTS_AT_ONE_INSTANT:
                         raise MasterError(f"indicator {name} crosses again and again at t = {target!r} "
                                           "(chattering): the co-simulation cannot go on")
-            if source is not None:
-                self.stats.events.append(LocatedEvent(target, source, 0, "time"))
-                self._record(target, before_event_of=source)
+            if firing:
+                self.stats.events.extend(LocatedEvent(target, name, 0, "time") for name in firing)
+                self._record(target, held={_split(name)[0] for name in firing})
             t = target
             self.stats.steps += 1
             if t >= grid_next - self._time_epsilon(grid_next):
@@ -414,6 +411,19 @@ class Master:
         slave, variable = next(ref for ref, indicator in self.indicators if indicator.variable == name)
         if slave.variable(variable).type == "Real" and direction * values[name] < 0:
             values[name] = direction * 5e-324
+
+    def _next_time_events(self, t: float, grid_next: float) -> tuple[float, list[str]]:
+        """The end of the next step (the grid point, or an earlier announced time event) and the time-event
+        sources that fire there."""
+        announced = [(slave.get(variable), f"{slave.name}.{variable}") for slave, variable in self.time_sources]
+        upcoming = [(when, name) for when, name in announced if when > t + self._time_epsilon(t)]
+        target = grid_next
+        if upcoming:
+            earliest = min(when for when, _ in upcoming)
+            if earliest < grid_next - self._time_epsilon(grid_next):
+                target = earliest
+        firing = [name for when, name in upcoming if abs(when - target) <= self._time_epsilon(target)]
+        return target, firing
 
     def _time_epsilon(self, t: float) -> float:
         return 8 * np.finfo(float).eps * max(1.0, abs(t))
@@ -499,15 +509,17 @@ class Master:
         for name, slave in self.slaves.items():
             slave.slave.freeFMUstate(saved[name])
 
-    def _record(self, t: float, before_event_of: str | None = None) -> None:
+    def _record(self, t: float, held: set[str] = frozenset()) -> None:
+        """Append a row; the outputs of the instances in ``held`` are those of the previous row (at their time
+        event an FMU's outputs jump, and the left limit is what it held over the step)."""
         row = [t]
+        previous = dict(zip(self.columns, self.rows[-1][1:])) if held and self.rows else {}
         for slave in self.slaves.values():
-            values = slave.output_values()
-            if before_event_of is not None and before_event_of.startswith(slave.name + ".") and self.rows:
-                # at its time event an FMU's outputs jump: the left limit is what it held over the step
-                previous = dict(zip(self.columns, self.rows[-1][1:]))
-                values = {v.name: previous[f"{slave.name}.{v.name}"] for v in slave.outputs}
-            row.extend(values[v.name] for v in slave.outputs)
+            if slave.name in held and previous:
+                row.extend(previous[f"{slave.name}.{v.name}"] for v in slave.outputs)
+            else:
+                values = slave.output_values()
+                row.extend(values[v.name] for v in slave.outputs)
         self.rows.append(tuple(row))
 
     def _result(self, complete: bool, error: str | None = None) -> SimulationResult:

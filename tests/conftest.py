@@ -6,6 +6,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
+
+# One fixed profile everywhere (CI and developers alike): reproducible examples, no timing deadline.
+settings.register_profile("fixed", max_examples=200, deadline=None, derandomize=True, database=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("fixed")
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:

@@ -198,3 +198,14 @@ def test_an_fmu_that_cannot_roll_back_gets_communication_point_detection_and_a_w
     assert len(detected) == len(expected) and result.statistics.rollbacks == 0
     assert all(0 <= t - t_ref <= 0.01 + 1e-12 for t, t_ref in zip(detected, expected))
     assert all(abs(t / 0.01 - round(t / 0.01)) < 1e-9 for t in detected)  # on the grid
+
+
+def test_time_events_on_grid_points_are_recorded_too(test_fmus):
+    system = System(instances=[Instance("stairs", test_fmus["Staircase"], {"offset": 0.1, "period": 0.1})],
+                    time_events=["stairs.next_event_time"])
+    result = Master(system, step=0.05).simulate(0.0, 0.45)
+    times = [e.time for e in result.statistics.events]
+    assert times == pytest.approx([0.1, 0.2, 0.3, 0.4], abs=1e-15)
+    for k, t in enumerate(times):
+        rows = np.flatnonzero(result["time"] == t)
+        assert list(result["stairs.level"][rows]) == [k, k + 1]

@@ -208,3 +208,21 @@ def test_lift_off_does_not_depend_on_where_a_step_ends(after):
     assert [c.kind for c in changes] == ["lift-off"] and not end.in_contact
     assert changes[0].time == pytest.approx(t_lift, abs=1e-13)
     assert physics.gap(end, params) > 0
+
+
+def test_a_touch_at_a_communication_point_is_located_the_same_whatever_the_stepping():
+    # Found by hypothesis: with c = 0 the wall is reached exactly at a communication point (t = 0.25 s).
+    # Stepping there in 250 steps or in 1750 rounds x1 differently (by ~1e-15 m), so one may say "in
+    # contact" at that point and the other "just before"; both locate the contact at 0.25 s to 1e-13 s.
+    params = physics.PlantParameters(m=1.0, k=10.0, c=0.0, delta=0.25)
+    located = {}
+    for substeps in (1, 7):
+        state, t = physics.initial_state(0.0, 0.0, 1.0, 0.0, params), 0.0
+        for n in range(300 * substeps):
+            state, changes = physics.advance(state, 0.0, 1e-3 / substeps, params)
+            located.setdefault(substeps, [t + c.time for c in changes if c.kind == "contact"])
+            if located[substeps] == []:
+                del located[substeps]
+            t = (n + 1) * 1e-3 / substeps
+        assert state.impacts == 1
+    assert abs(located[1][0] - 0.25) < 1e-13 and abs(located[7][0] - 0.25) < 1e-13

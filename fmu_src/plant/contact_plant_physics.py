@@ -85,6 +85,15 @@ def parameter_errors(params: PlantParameters) -> list[str]:
     return errors
 
 
+def relaxation_rate(params: PlantParameters) -> float | None:
+    """k/c, the rate at which a free bumper relaxes; None where it relaxes at once (c = 0, or c so small
+    that k/c overflows)."""
+    if params.c == 0.0:
+        return None
+    rate = params.k / params.c
+    return rate if math.isfinite(rate) else None
+
+
 def gap(state: PlantState, params: PlantParameters) -> float:
     if state.in_contact:
         return 0.0
@@ -122,7 +131,7 @@ def initial_state(x1: float, x2: float, v: float, Q: float, params: PlantParamet
     if start_gap <= 0.0 and contact_closes(PlantState(x1, x2, v, False), Q, params):
         return PlantState(params.delta - x2, x2, v, in_contact=True, impacts=1,
                           min_contact_force=-params.k * x2 + params.c * v)
-    if params.c == 0.0:
+    if relaxation_rate(params) is None:
         x2 = 0.0
     return PlantState(x1, x2, v, in_contact=False)
 
@@ -214,7 +223,8 @@ class Oscillator:
 
 def free_flight(state: PlantState, Q: float, t: float, params: PlantParameters) -> PlantState:
     x1 = state.x1 + state.v * t + 0.5 * Q / params.m * t * t
-    x2 = state.x2 * math.exp(-params.k / params.c * t) if params.c > 0.0 else 0.0
+    rate = relaxation_rate(params)
+    x2 = state.x2 * math.exp(-rate * t) if rate is not None else 0.0
     gap_at, _ = _free_gap_function(state, Q, params, gap(state, params))
     return replace(state, x1=x1, x2=x2, v=state.v + Q / params.m * t, in_contact=False, gap=gap_at(t))
 
@@ -233,8 +243,8 @@ def in_contact(state: PlantState, Q: float, t: float, params: PlantParameters) -
 def _free_gap_function(state: PlantState, Q: float, params: PlantParameters, start_gap: float):
     """gap(t) in free flight, written as increments from ``start_gap`` so that gap(0) is exact."""
     a = Q / params.m
-    if params.c > 0.0:
-        rate = params.k / params.c
+    rate = relaxation_rate(params)
+    if rate is not None:
 
         def gap_at(t: float) -> float:
             return start_gap - state.v * t - 0.5 * a * t * t - state.x2 * math.expm1(-rate * t)
@@ -257,9 +267,9 @@ def _free_gap_extrema(state: PlantState, Q: float, params: PlantParameters, t_en
     """Zeros of gap'(t) in (0, t_end).  gap'' = -Q/m - (k/c)^2 x2 exp(-kt/c) is monotone, so gap' has at most
     two zeros, one on each side of the (analytic) zero of gap''."""
     a = Q / params.m
-    if params.c == 0.0 or state.x2 == 0.0:
+    rate = relaxation_rate(params)
+    if rate is None or state.x2 == 0.0:
         return [t for t in ([-state.v / a] if a != 0.0 else []) if 0.0 < t < t_end]
-    rate = params.k / params.c
     splits = [0.0]
     curvature_zero_factor = -a / (rate * rate * state.x2)  # exp(-rate t) at the zero of gap''
     if 0.0 < curvature_zero_factor < 1.0:
@@ -304,8 +314,10 @@ def _next_contact_onset(state: PlantState, Q: float, t_end: float, params: Plant
         gap_lo, gap_hi = gap_at(lo), gap_at(hi)
         if gap_lo <= touching_tolerance and gap_hi < gap_lo:
             t_touch = lo  # on the wall already and moving into it
-        elif gap_lo > 0.0 and gap_hi <= 0.0:
-            t_touch = hi if gap_hi == 0.0 else brentq(gap_at, lo, hi, xtol=ROOT_TIME_TOLERANCE)
+        elif gap_lo > touching_tolerance and gap_hi <= touching_tolerance:
+            # reaching the wall: at the end of the piece if it ends within round-off of it (so that a step
+            # ending on the touch says "in contact" whatever the rounding), else where the gap vanishes
+            t_touch = hi if gap_hi >= 0.0 else brentq(gap_at, lo, hi, xtol=ROOT_TIME_TOLERANCE)
         else:
             continue
         if contact_closes(free_flight(state, Q, t_touch, params), Q, params):
@@ -378,7 +390,7 @@ def advance(
         elapsed += t_event
         if state.in_contact:
             state = in_contact(state, Q, t_event, params)
-            x2 = state.x2 if params.c > 0.0 else 0.0
+            x2 = state.x2 if relaxation_rate(params) is not None else 0.0
             state = replace(state, x1=params.delta - x2, x2=x2, in_contact=False, gap=0.0)
             changes.append(ModeChange(elapsed, "lift-off"))
         else:
