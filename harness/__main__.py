@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from harness import design, figures, reference, simulate_cli
@@ -24,5 +25,23 @@ def main(argv: list[str] | None = None) -> int:
     return int(args.func(args, parser) or 0)
 
 
+def exit_without_finalization(code: int) -> None:
+    """End the process without Python's interpreter finalization.
+
+    With PythonFMU FMUs loaded, finalization sometimes corrupts the heap (glibc aborts, exit status 134,
+    in about 1 of 12 runs measured here), after every result has been written. Every file is closed and
+    both streams are flushed before this is called, so nothing is lost by skipping it.
+    """
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        status = main()
+    except SystemExit as stop:  # argparse errors and --help
+        status = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
+        if isinstance(stop.code, str):
+            print(stop.code, file=sys.stderr)
+    exit_without_finalization(status)

@@ -67,11 +67,13 @@ def test_damped_energy_never_grows_beyond_the_work_of_q(m, k, c, delta, v, Q, st
         assert physics.mechanical_energy(state, params) <= energy + work + 1e-9 * scale
 
 
-@given(m=masses, k=stiffnesses, c=dampings, delta=offsets, v=speeds, Q=forces, step=steps)
-def test_a_step_and_seven_substeps_agree(m, k, c, delta, v, Q, step):
+@given(m=masses, k=stiffnesses, c=dampings, delta=offsets, v=speeds, Q=forces, step=steps,
+       force_tolerance=st.sampled_from([0.0, 1e-6, 1e-3, 0.1]))
+def test_a_step_and_seven_substeps_agree(m, k, c, delta, v, Q, step, force_tolerance):
     """States agree to 1e-10 at common instants; the mode flags too, except at an instant within 1e-12 s of
-    a mode change, where rounding decides on which side of it the instant falls."""
-    params = physics.PlantParameters(m=m, k=k, c=c, delta=delta)
+    a mode change, where rounding decides on which side of it the instant falls.  (Large force tolerances
+    widen the window in which a step could end between Fc = 0 and Fc = -force_tolerance.)"""
+    params = physics.PlantParameters(m=m, k=k, c=c, delta=delta, force_tolerance=force_tolerance)
     coarse = fine = physics.initial_state(0.0, 0.0, v, Q, params)
     for _ in range(round(0.5 / step)):
         coarse, changes = physics.advance(coarse, Q, step, params)
