@@ -23,6 +23,7 @@ names it).  ``fixed_step=True`` does no cutting and no location, like the master
 from __future__ import annotations
 
 import math
+import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -100,6 +101,9 @@ class Statistics:
     location_trials: int = 0
     steps: int = 0
     events: list[LocatedEvent] = field(default_factory=list)
+    fmu_seconds: dict[str, float] = field(default_factory=dict)  # inside FMU calls, when profiling
+    fmu_calls: dict[str, int] = field(default_factory=dict)  # FMI calls timed, when profiling
+    loop_seconds: float = 0.0  # the stepping loop, from the first exchange to the last row
 
     def as_dict(self) -> dict:
         return {
@@ -107,6 +111,9 @@ class Statistics:
             "rollbacks": self.rollbacks,
             "location_trials": self.location_trials,
             "communication_steps": self.steps,
+            "fmu_seconds": dict(self.fmu_seconds),
+            "fmu_calls": dict(self.fmu_calls),
+            "loop_seconds": self.loop_seconds,
             "events": [{"time": e.time, "indicator": e.indicator, "direction": e.direction, "kind": e.kind}
                        for e in self.events],
         }
@@ -149,7 +156,10 @@ def _split(qualified: str) -> tuple[str, str]:
 class _Slave:
     """One FMU instance: FMU2Slave plus its variables, log and call counter."""
 
-    def __init__(self, spec: Instance, log: FmiLog):
+    FMI_CALLS = ("doStep", "getReal", "setReal", "getInteger", "setInteger", "getBoolean", "setBoolean",
+                 "getFMUstate", "setFMUstate", "freeFMUstate")
+
+    def __init__(self, spec: Instance, log: FmiLog, profile: bool = False):
         path = Path(spec.fmu)
         if not path.is_file():
             raise MasterError(f"instance {spec.name!r}: FMU file {str(path)!r} does not exist")
@@ -176,9 +186,29 @@ class _Slave:
                                modelIdentifier=self.description.coSimulation.modelIdentifier,
                                instanceName=spec.name)
         self.slave.instantiate(loggingOn=True, callbacks=log.callbacks)
-        self._by_type = {}
-        for v in self.outputs:
-            self._by_type.setdefault(v.type, []).append(v)
+        self.fmu_seconds = 0.0  # time spent inside FMU calls (through FMPy), when profiling
+        self.fmu_calls = 0
+        if profile:
+            for name in self.FMI_CALLS:
+                setattr(self.slave, name, self._timed(getattr(self.slave, name)))
+        batches: dict[str, list[int]] = {}
+        for position, v in enumerate(self.outputs):
+            batches.setdefault(v.type, []).append(position)
+        self._output_batches = [
+            (self._typed_get(kind), [self.outputs[i].valueReference for i in positions], positions)
+            for kind, positions in batches.items()
+        ]
+
+    def _timed(self, call):
+        def timed(*args, **kwargs):
+            self.fmu_calls += 1
+            started = time.perf_counter()
+            try:
+                return call(*args, **kwargs)
+            finally:
+                self.fmu_seconds += time.perf_counter() - started
+
+        return timed
 
     def _inputs(self):
         return [v for v in self.description.modelVariables if v.causality == "input"]
@@ -215,18 +245,43 @@ class _Slave:
         else:
             raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
 
-    def output_values(self) -> dict[str, float]:
-        values = {}
-        for kind, variables in self._by_type.items():
-            refs = [v.valueReference for v in variables]
-            if kind == "Real":
-                got = self.slave.getReal(refs)
-            elif kind == "Boolean":
-                got = self.slave.getBoolean(refs)
-            else:
-                got = self.slave.getInteger(refs)
-            values.update({v.name: x for v, x in zip(variables, got)})
-        return values
+    def _typed_get(self, kind: str):
+        if kind == "Real":
+            return self.slave.getReal
+        if kind in ("Integer", "Enumeration"):
+            return self.slave.getInteger
+        if kind == "Boolean":
+            return self.slave.getBoolean
+        raise MasterError(f"{self.name}: variables of type {kind} are not supported")
+
+    def reader(self, name: str):
+        """A call without arguments that reads one variable (resolved once, for the stepping loop)."""
+        v = self.variable(name)
+        get, refs = self._typed_get(v.type), [v.valueReference]
+        if v.type == "Boolean":
+            return lambda: bool(get(refs)[0])
+        return lambda: get(refs)[0]
+
+    def writer(self, name: str):
+        v = self.variable(name)
+        refs = [v.valueReference]
+        if v.type == "Real":
+            put, cast = self.slave.setReal, float
+        elif v.type in ("Integer", "Enumeration"):
+            put, cast = self.slave.setInteger, int
+        elif v.type == "Boolean":
+            put, cast = self.slave.setBoolean, bool
+        else:
+            raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
+        return lambda value: put(refs, [cast(value)])
+
+    def output_row(self) -> list:
+        """Every output's value, in the order of ``self.outputs``."""
+        row = [None] * len(self.outputs)
+        for get, refs, positions in self._output_batches:
+            for position, value in zip(positions, get(refs)):
+                row[position] = value
+        return row
 
     def do_step(self, t: float, h: float) -> None:
         self.do_step_calls += 1
@@ -235,7 +290,8 @@ class _Slave:
 
 
 class Master:
-    def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False):
+    def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False,
+                 profile: bool = False):
         if not (math.isfinite(step) and step > 0):
             raise ValueError(f"step = {step!r}; allowed: a finite communication step > 0 s")
         if not (math.isfinite(tolerance) and tolerance > 0):
@@ -244,6 +300,7 @@ class Master:
         self.step = step
         self.tolerance = tolerance
         self.fixed_step = fixed_step
+        self.profile = profile  # measure the time spent inside FMU calls (Statistics.fmu_seconds)
 
     # --- set-up ---------------------------------------------------------------------------------------
 
@@ -253,12 +310,21 @@ class Master:
         if len(set(names)) != len(names):
             raise MasterError(f"instance names must be unique: {names}")
         for spec in self.system.instances:
-            self.slaves[spec.name] = _Slave(spec, self.log)
+            self.slaves[spec.name] = _Slave(spec, self.log, self.profile)
         self.connections = [(self._ref(c.source, "output"), self._ref(c.target, "input"))
                             for c in self.system.connections]
         self.indicators = [(self._ref(i.variable, "output"), i) for i in self.system.indicators]
         self.time_sources = [self._ref(name, "output") for name in self.system.time_events]
         self.exchange_order = self._feedthrough_order()
+        self._transfers = [(source.reader(output), target.writer(variable))
+                           for (source, output), (target, variable) in self.exchange_order]
+        self._indicator_reads = [
+            (indicator.variable, slave.reader(variable), indicator.level, indicator.direction,
+             slave.variable(variable).type == "Real")
+            for (slave, variable), indicator in self.indicators
+        ]
+        self._time_reads = [(f"{slave.name}.{variable}", slave.reader(variable))
+                            for slave, variable in self.time_sources]
         self.roll_back = not self.fixed_step and bool(self.indicators)
         if self.roll_back:
             blind = [s.name for s in self.slaves.values() if not s.can_roll_back]
@@ -341,12 +407,19 @@ class Master:
             self.columns = [f"{s.name}.{v.name}" for s in self.slaves.values() for v in s.outputs]
             self._initialize(start_time, stop_time)
             self.parameters = self._parameter_values()
+            for slave in self.slaves.values():
+                slave.fmu_seconds, slave.fmu_calls = 0.0, 0  # count the stepping loop only
+            started = time.perf_counter()
             self._run(start_time, stop_time)
+            self.stats.loop_seconds = time.perf_counter() - started
         except MasterError as error:
             raise MasterError(str(error), self._result(complete=False, error=str(error))) from None
         finally:
             for slave in self.slaves.values():
                 self.stats.do_step_calls[slave.name] = slave.do_step_calls
+                if self.profile:
+                    self.stats.fmu_seconds[slave.name] = slave.fmu_seconds
+                    self.stats.fmu_calls[slave.name] = slave.fmu_calls
                 if slave.failed_fatally:
                     continue
                 try:
@@ -370,11 +443,13 @@ class Master:
                 target, firing = self._next_time_events(t, grid_next)
             saved = self._save_states() if self.roll_back else None
             self._step_all(t, target - t)
+            self._exchange()
             new_values = self._indicator_values()
             crossing = self._first_crossing(indicator_values, new_values)
             if crossing is not None and self.roll_back:
                 target, crossing = self._locate(t, target - t, saved, indicator_values, crossing)
                 firing = []
+                new_values = self._indicator_values()
             if saved is not None:
                 self._free_states(saved)
             if crossing is not None:  # (in fixed-step mode: detected, not located)
@@ -397,8 +472,7 @@ class Master:
             if t >= grid_next - self._time_epsilon(grid_next):
                 n += 1
                 t = grid_next
-            self._exchange()
-            indicator_values = self._indicator_values()
+            indicator_values = new_values
             if crossing is not None:
                 self._settle_on_new_side(indicator_values, crossing)
             self._record(t)
@@ -408,15 +482,15 @@ class Master:
         taken to be on its new side, so that the same crossing is not found again at once.  (Exactly zero is
         a side of its own: a gap clamped at zero in contact.)"""
         name, direction = crossing
-        slave, variable = next(ref for ref, indicator in self.indicators if indicator.variable == name)
-        if slave.variable(variable).type == "Real" and direction * values[name] < 0:
-            values[name] = direction * 5e-324
+        index = next(i for i, read in enumerate(self._indicator_reads) if read[0] == name)
+        if self._indicator_reads[index][4] and direction * values[index] < 0:
+            values[index] = direction * 5e-324
 
     def _next_time_events(self, t: float, grid_next: float) -> tuple[float, list[str]]:
         """The end of the next step (the grid point, or an earlier announced time event) and the time-event
         sources that fire there."""
-        announced = [(slave.get(variable), f"{slave.name}.{variable}") for slave, variable in self.time_sources]
-        upcoming = [(when, name) for when, name in announced if when > t + self._time_epsilon(t)]
+        after = t + self._time_epsilon(t)
+        upcoming = [(when, name) for name, read in self._time_reads if (when := read()) > after]
         target = grid_next
         if upcoming:
             earliest = min(when for when, _ in upcoming)
@@ -425,43 +499,42 @@ class Master:
         firing = [name for when, name in upcoming if abs(when - target) <= self._time_epsilon(target)]
         return target, firing
 
-    def _time_epsilon(self, t: float) -> float:
-        return 8 * np.finfo(float).eps * max(1.0, abs(t))
+    @staticmethod
+    def _time_epsilon(t: float) -> float:
+        return 8 * 2.220446049250313e-16 * max(1.0, abs(t))
 
     def _locate(self, t, size, saved, values_at_start, crossing):
         """Roll back and shrink the step onto the earliest crossing; leaves every instance at the event."""
         self.stats.rollbacks += 1
         first_name, _ = crossing
-        real_indicators = {i.variable: (s, v, i.level) for (s, v), i in self.indicators
-                           if s.variable(v).type == "Real"}
-        tracked = first_name if first_name in real_indicators else None
-        start_value = values_at_start[first_name] if tracked else None
+        index = next(i for i, read in enumerate(self._indicator_reads) if read[0] == first_name)
+        _, read, level, _, is_real = self._indicator_reads[index]
+
+        def tracked_value():
+            return read() - level if is_real else None
 
         def event_at(trial):
             self._restore_states(saved)
             self._step_all(t, trial)
+            self._exchange()
             self.stats.location_trials += 1
             found = self._first_crossing(values_at_start, self._indicator_values())
             return found is not None, tracked_value()
 
-        def tracked_value():
-            if not tracked:
-                return None
-            slave, variable, level = real_indicators[tracked]
-            return slave.get(variable) - level
-
-        end_value = tracked_value()
-        lo, hi, _ = events.locate(event_at, 0.0, start_value, size, end_value, self.tolerance)
+        start_value = values_at_start[index] if is_real else None
+        lo, hi, _ = events.locate(event_at, 0.0, start_value, size, tracked_value(), self.tolerance)
         # The left limit (the state at lo), recorded with the event's time; then the very step that was seen
         # to cross (repeating it from the saved states gives the same result bit for bit).
         self._restore_states(saved)
         if lo > 0.0:
             self._step_all(t, lo)
+            self._exchange()
             self._record(t + hi)
             self._restore_states(saved)
         else:
             self._record(t + hi)
         self._step_all(t, hi)
+        self._exchange()
         found = self._first_crossing(values_at_start, self._indicator_values())
         return t + hi, (found if found is not None else crossing)
 
@@ -479,47 +552,48 @@ class Master:
 
     def _step_all(self, t: float, h: float) -> None:
         for slave in self.slaves.values():
-            self._call(slave, f"doStep(t={t!r}, h={h!r})", lambda s: s.do_step(t, h))
+            try:
+                slave.do_step(t, h)
+            except FMICallException:
+                self._call(slave, f"doStep(t={t!r}, h={h!r})", lambda s: s.do_step(t, h))  # to report it
 
     def _exchange(self) -> None:
-        for (source, output), (target, variable) in self.exchange_order:
-            target.set(variable, source.get(output))
+        for read, write in self._transfers:
+            write(read())
 
-    def _indicator_values(self) -> dict[str, float]:
-        return {indicator.variable: slave.get(variable) - indicator.level
-                for (slave, variable), indicator in self.indicators}
+    def _indicator_values(self) -> list[float]:
+        """Every indicator's value minus its level, after the exchange (outputs consistent with inputs)."""
+        return [read() - level for _, read, level, _, _ in self._indicator_reads]
 
-    def _first_crossing(self, before: dict, after: dict):
-        for (slave, variable), indicator in self.indicators:
-            is_real = slave.variable(variable).type == "Real"
-            direction = events.crossed(before[indicator.variable], after[indicator.variable],
-                                       indicator.direction, is_real)
-            if direction:
-                return indicator.variable, direction
+    def _first_crossing(self, before: list, after: list):
+        for (name, _, _, direction, is_real), old, new in zip(self._indicator_reads, before, after):
+            crossed = events.crossed(old, new, direction, is_real)
+            if crossed:
+                return name, crossed
         return None
 
-    def _save_states(self):
-        return {name: slave.slave.getFMUstate() for name, slave in self.slaves.items()}
+    def _save_states(self) -> list:
+        return [slave.slave.getFMUstate() for slave in self.slaves.values()]
 
-    def _restore_states(self, saved) -> None:
-        for name, slave in self.slaves.items():
-            slave.slave.setFMUstate(saved[name])
+    def _restore_states(self, saved: list) -> None:
+        for slave, state in zip(self.slaves.values(), saved):
+            slave.slave.setFMUstate(state)
 
-    def _free_states(self, saved) -> None:
-        for name, slave in self.slaves.items():
-            slave.slave.freeFMUstate(saved[name])
+    def _free_states(self, saved: list) -> None:
+        for slave, state in zip(self.slaves.values(), saved):
+            slave.slave.freeFMUstate(state)
 
     def _record(self, t: float, held: set[str] = frozenset()) -> None:
         """Append a row; the outputs of the instances in ``held`` are those of the previous row (at their time
         event an FMU's outputs jump, and the left limit is what it held over the step)."""
         row = [t]
-        previous = dict(zip(self.columns, self.rows[-1][1:])) if held and self.rows else {}
+        previous = self.rows[-1] if held and self.rows else None
         for slave in self.slaves.values():
-            if slave.name in held and previous:
-                row.extend(previous[f"{slave.name}.{v.name}"] for v in slave.outputs)
+            if previous is not None and slave.name in held:
+                start = len(row)
+                row.extend(previous[start:start + len(slave.outputs)])
             else:
-                values = slave.output_values()
-                row.extend(values[v.name] for v in slave.outputs)
+                row.extend(slave.output_row())
         self.rows.append(tuple(row))
 
     def _result(self, complete: bool, error: str | None = None) -> SimulationResult:
