@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 
-from harness import design, figures, reference, simulate_cli
+from harness import bench, design, figures, reference, simulate_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -16,6 +16,7 @@ def build_parser() -> argparse.ArgumentParser:
     design.register_cli(commands)
     reference.register_cli(commands)
     figures.register_cli(commands)
+    bench.register_cli(commands)
     return parser
 
 

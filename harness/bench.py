@@ -1,0 +1,281 @@
+"""``python -m harness bench``: accuracy against cost on the 4-step scenario (Fig. 6, 1 s simulated).
+
+Every master co-simulates the same two FMUs from ``dist/``.  For each point it measures the error against
+the closed-form reference (max |x2 - x2_ref| over the master's own samples, the reference evaluated at the
+same instants, ±1e-9 s around the reference's events left out), the contact-time error, whether a second
+impact occurred, the doStep calls, and the wall time (median of repeated runs, all masters in one run of
+this command).  For our master it also separates the time spent inside FMU calls from its own overhead.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from harness import reference
+from harness.master import Master
+from harness.scenario import approach_and_touch_system
+
+SCENARIO = "fig6"
+STOP_TIME = 1.0
+EVENT_MARGIN = 1e-9
+SLOW_POINT_SECONDS = 60.0  # a point whose single run would take longer than this is skipped
+
+
+@dataclass
+class Trace:
+    """What a host produced: sample times, x2 and impacts at each sample, and the doStep count."""
+
+    time: np.ndarray
+    x2: np.ndarray
+    impacts: np.ndarray
+    do_step_calls: int
+    fmu_seconds: float | None = None  # inside FMU calls (our master only)
+    fmu_calls: int = 0
+    steps: int = 0
+    loop_seconds: float = 0.0
+
+
+@dataclass
+class Point:
+    master: str
+    step: float
+    error_x2: float | None = None
+    contact_time_error: float | None = None
+    second_impact: bool | None = None
+    do_step_calls: int | None = None
+    wall_seconds: float | None = None
+    wall_runs: list[float] = field(default_factory=list)
+    overhead_per_step_us: float | None = None
+    overhead_fraction: float | None = None  # own overhead / time inside FMU calls
+    skipped: str | None = None
+
+
+# --- hosts ------------------------------------------------------------------------------------------------
+
+
+def run_our_master(step: float, fixed_step: bool) -> Trace:
+    master = Master(approach_and_touch_system(4), step=step, fixed_step=fixed_step, profile=True)
+    result = master.simulate(0.0, STOP_TIME)
+    stats = result.statistics
+    return Trace(result["time"], result["plant.x2"], result["plant.impacts"], sum(stats.do_step_calls.values()),
+                 sum(stats.fmu_seconds.values()), sum(stats.fmu_calls.values()), stats.steps, stats.loop_seconds)
+
+
+def available_hosts() -> dict[str, Callable[[float], Trace]]:
+    """The masters to compare: ours in both modes, and the external fixed-step hosts that are installed."""
+    hosts: dict[str, Callable[[float], Trace]] = {
+        "ours (event location)": lambda h: run_our_master(h, False),
+        "ours (fixed step)": lambda h: run_our_master(h, True),
+    }
+    try:
+        from harness import hosts as external
+    except ImportError:
+        return hosts
+    hosts.update(external.benchmark_hosts(STOP_TIME))
+    return hosts
+
+
+GRIDS = {
+    "full": {"ours (event location)": [1e-1, 1e-2, 1e-3], "fixed": [1e-2, 1e-3, 1e-4, 1e-5]},
+    "quick": {"ours (event location)": [1e-1, 1e-2], "fixed": [1e-2, 1e-3]},
+}
+
+
+# --- measurements -----------------------------------------------------------------------------------------
+
+
+def reference_x2(times: np.ndarray) -> np.ndarray:
+    """The reference's x2 at arbitrary instants (right limits at events)."""
+    trajectory = reference.scenario_trajectory(SCENARIO)
+    values = np.empty(len(times))
+    for phase in trajectory.phases:
+        inside = (times >= phase.t0) & (times < phase.t1)
+        if np.any(inside):
+            values[inside] = phase.evaluate(trajectory.plant, times[inside])["x2"]
+    last = trajectory.phases[-1]
+    tail = times >= last.t1
+    if np.any(tail):
+        values[tail] = last.evaluate(trajectory.plant, times[tail])["x2"]
+    return values
+
+
+def accuracy(trace: Trace) -> tuple[float, float | None, bool]:
+    metadata = reference.scenario_metadata(SCENARIO)
+    events = np.array([event["time"] for event in metadata["events"]])
+    away = np.min(np.abs(trace.time[:, None] - events[None, :]), axis=1) > EVENT_MARGIN
+    error = float(np.max(np.abs(trace.x2[away] - reference_x2(trace.time[away]))))
+    first = np.flatnonzero(trace.impacts >= 1)
+    contact_error = float(trace.time[first[0]] - metadata["t_contact"]) if first.size else None
+    return error, contact_error, bool(trace.impacts[-1] > 1)
+
+
+def wrapper_cost_seconds(samples: int = 20000) -> float:
+    """The profiling wrapper's own cost per FMI call (subtracted from our master's overhead)."""
+
+    def call():
+        return None
+
+    def timed():
+        started = time.perf_counter()
+        try:
+            return call()
+        finally:
+            time.perf_counter() - started
+
+    start = time.perf_counter()
+    for _ in range(samples):
+        call()
+    plain = time.perf_counter() - start
+    start = time.perf_counter()
+    for _ in range(samples):
+        timed()
+    return max((time.perf_counter() - start - plain) / samples, 0.0)
+
+
+def measure(name: str, host: Callable[[float], Trace], step: float, repeats: int, budget: float) -> Point:
+    point = Point(name, step)
+    started = time.perf_counter()
+    trace = host(step)
+    first_run = time.perf_counter() - started
+    if first_run * repeats > budget:
+        repeats = max(1, int(budget / max(first_run, 1e-9)))
+    point.wall_runs.append(first_run)
+    for _ in range(repeats - 1):
+        started = time.perf_counter()
+        host(step)
+        point.wall_runs.append(time.perf_counter() - started)
+    point.wall_seconds = statistics.median(point.wall_runs)
+    point.error_x2, point.contact_time_error, point.second_impact = accuracy(trace)
+    point.do_step_calls = trace.do_step_calls
+    if trace.fmu_seconds is not None and trace.steps:
+        own = first_run_loop_overhead(trace)
+        point.overhead_per_step_us = own / trace.steps * 1e6
+        point.overhead_fraction = own / trace.fmu_seconds
+    return point
+
+
+def first_run_loop_overhead(trace: Trace) -> float:
+    return max(trace.loop_seconds - trace.fmu_seconds - trace.fmu_calls * _WRAPPER_COST, 0.0)
+
+
+_WRAPPER_COST = 0.0
+
+
+def estimated_seconds(step: float, seconds_per_step: float) -> float:
+    return STOP_TIME / step * seconds_per_step
+
+
+def run(quick: bool = False, repeats: int | None = None) -> dict:
+    global _WRAPPER_COST
+    _WRAPPER_COST = wrapper_cost_seconds()
+    repeats = repeats or (2 if quick else 5)
+    grid = GRIDS["quick" if quick else "full"]
+    points = []
+    for name, host in available_hosts().items():
+        steps = grid.get(name, grid["fixed"])
+        seconds_per_step = None
+        for step in steps:
+            if seconds_per_step is not None and estimated_seconds(step, seconds_per_step) > SLOW_POINT_SECONDS:
+                points.append(Point(name, step, skipped=f"estimated {estimated_seconds(step, seconds_per_step):.0f} s"
+                                                        f" per run > {SLOW_POINT_SECONDS:.0f} s"))
+                continue
+            point = measure(name, host, step, repeats, budget=SLOW_POINT_SECONDS)
+            seconds_per_step = point.wall_seconds / (STOP_TIME / step)
+            points.append(point)
+            print(describe(point), flush=True)
+    return {
+        "scenario": f"{SCENARIO} (strategy 4, paper's parameters), {STOP_TIME} s simulated",
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}, "
+                   f"{platform.system()} {platform.release()}",
+        "repeats": repeats,
+        "points": [asdict(point) for point in points],
+        "summary": summarize(points),
+    }
+
+
+def describe(point: Point) -> str:
+    if point.skipped:
+        return f"{point.master:<24} h={point.step:<7g} skipped: {point.skipped}"
+    contact = "-" if point.contact_time_error is None else f"{point.contact_time_error:+.2e}"
+    text = (f"{point.master:<24} h={point.step:<7g} error x2 {point.error_x2:.2e} m  contact {contact} s  "
+            f"second impact {'yes' if point.second_impact else 'no '}  doStep {point.do_step_calls:>7}  "
+            f"wall {point.wall_seconds:.4f} s")
+    if point.overhead_fraction is not None:
+        text += f"  own overhead {point.overhead_per_step_us:.1f} us/step ({100 * point.overhead_fraction:.0f} %)"
+    return text
+
+
+def summarize(points: list[Point]) -> dict:
+    ours = next(p for p in points if p.master == "ours (event location)" and p.step == 1e-2 and not p.skipped)
+    summary = {"ours_h_1e-2": {"error_x2": ours.error_x2, "wall_seconds": ours.wall_seconds,
+                               "overhead_fraction": ours.overhead_fraction}, "fixed_step_masters": {}}
+    for name in dict.fromkeys(p.master for p in points if p.master != ours.master):
+        measured = [p for p in points if p.master == name and not p.skipped]
+        reaching = [p for p in measured if p.error_x2 <= ours.error_x2]
+        best = min(measured, key=lambda p: p.error_x2) if measured else None
+        entry = {"smallest_h_reaching_our_error": min((p.step for p in reaching), default=None)}
+        if reaching:
+            match = max(reaching, key=lambda p: p.step)
+            entry["wall_ratio_at_equal_error"] = match.wall_seconds / ours.wall_seconds
+        elif best is not None:
+            entry.update(best_h=best.step, best_error_x2=best.error_x2,
+                         wall_ratio_at_best=best.wall_seconds / ours.wall_seconds,
+                         error_ratio_at_best=best.error_x2 / ours.error_x2)
+        summary["fixed_step_masters"][name] = entry
+    return summary
+
+
+def plot(results: dict, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(8, 5.5), layout="constrained")
+    points = [p for p in results["points"] if not p["skipped"]]
+    for name in dict.fromkeys(p["master"] for p in points):
+        line = sorted((p for p in points if p["master"] == name), key=lambda p: p["wall_seconds"])
+        axis.loglog([p["wall_seconds"] for p in line], [max(p["error_x2"], 1e-16) for p in line], "o-", label=name)
+        for p in line:
+            axis.annotate(f"h={p['step']:g}", (p["wall_seconds"], max(p["error_x2"], 1e-16)), fontsize=7,
+                          textcoords="offset points", xytext=(4, 4))
+    axis.set_xlabel("wall time [s] (median)")
+    axis.set_ylabel(r"max $|x_2 - x_{2,ref}|$ [m]")
+    axis.set_title(f"work-precision, 4-step strategy, {STOP_TIME} s simulated\n{results['date']}, "
+                   f"{results['machine']}", fontsize=9)
+    axis.grid(True, which="both", alpha=0.3)
+    axis.legend(fontsize=8)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def register_cli(subparsers) -> None:
+    parser = subparsers.add_parser("bench", help="work-precision benchmark of the masters", description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="fewer points and runs (a smoke test, < 1 min)")
+    parser.add_argument("--output", type=Path, help="write the figures as JSON")
+    parser.add_argument("--plot", type=Path, help="write the work-precision diagram (PNG)")
+    parser.set_defaults(func=run_bench_cli)
+
+
+def run_bench_cli(args, parser) -> int:
+    results = run(quick=args.quick)
+    print(json.dumps(results["summary"], indent=2))
+    if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        args.output.write_text(json.dumps(results, indent=2))
+        print(f"wrote {args.output}")
+    if args.plot:
+        print(f"wrote {plot(results, args.plot)}")
+    return 0
