@@ -16,6 +16,17 @@ SCENARIOS = {  # reference scenario: (strategy, start values)
     "fig6": (4, {}),
 }
 SIGNALS = {"x1": "plant.x1", "x2": "plant.x2", "v": "plant.v", "Fc": "plant.Fc", "Q": "controller.Q"}
+TOLERANCES = {"x1": 1e-8, "x2": 1e-8, "v": 1e-7, "Fc": 1e-6, "Q": 1e-9}
+
+
+def reference_events(name):
+    return [event["time"] for event in reference.scenario_metadata(name)["events"]]
+
+
+def compare_with_reference(result, name):
+    return compare.compare_traces(result.values, reference.scenario_trace(name), SIGNALS, TOLERANCES,
+                                  reference_events(name),
+                                  event_margin=reference.scenario_metadata(name)["event_margin"])
 
 
 def cosimulate(built_fmus, name, step=1e-3):
@@ -27,16 +38,12 @@ def cosimulate(built_fmus, name, step=1e-3):
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_cosimulation_matches_the_reference(built_fmus, name):
-    metadata = reference.scenario_metadata(name)
     result = cosimulate(built_fmus, name)
-    event_times = [event["time"] for event in metadata["events"]]
-    tolerances = {"x1": 1e-8, "x2": 1e-8, "v": 1e-7, "Fc": 1e-6, "Q": 1e-9}
-    comparison = compare.compare_traces(result.values, reference.scenario_trace(name), SIGNALS, tolerances,
-                                        event_times, event_margin=metadata["event_margin"])
+    comparison = compare_with_reference(result, name)
     print(f"\n{name}:\n{comparison}")
     assert comparison.passed, str(comparison)
     located = [event.time for event in result.statistics.events]
-    assert compare.compare_event_times(located, event_times, 1e-9) == []
+    assert compare.compare_event_times(located, reference_events(name), 1e-9) == []
 
 
 def test_the_comparison_rejects_a_late_contact(built_fmus):
@@ -45,22 +52,15 @@ def test_the_comparison_rejects_a_late_contact(built_fmus):
     system = approach_and_touch_system(4, {"plant.x1_start": -1e-3 * v_a}, built_fmus["ContactPlant"],
                                        built_fmus["BangBangController"])
     late = Master(system, step=1e-3).simulate(0.0, 1.5)
-    metadata = reference.scenario_metadata("fig6")
-    comparison = compare.compare_traces(late.values, reference.scenario_trace("fig6"), SIGNALS,
-                                        {"x1": 1e-8, "x2": 1e-8, "v": 1e-7, "Fc": 1e-6, "Q": 1e-9},
-                                        [event["time"] for event in metadata["events"]])
+    comparison = compare_with_reference(late, "fig6")
     assert not comparison.passed
     assert not comparison["x2"].passed and comparison["x2"].max_deviation > 1e-4
-    assert compare.compare_event_times([e.time for e in late.statistics.events],
-                                       [event["time"] for event in metadata["events"]], 1e-9)
+    assert compare.compare_event_times([e.time for e in late.statistics.events], reference_events("fig6"), 1e-9)
 
 
 def test_the_comparison_rejects_a_one_percent_parameter_error(built_fmus):
     system = approach_and_touch_system(2, {"plant.k": 101.0}, built_fmus["ContactPlant"],
                                        built_fmus["BangBangController"])
     off = Master(system, step=1e-3).simulate(0.0, 1.5)
-    metadata = reference.scenario_metadata("fig4")
-    comparison = compare.compare_traces(off.values, reference.scenario_trace("fig4"), SIGNALS,
-                                        {"x1": 1e-8, "x2": 1e-8, "v": 1e-7, "Fc": 1e-6, "Q": 1e-9},
-                                        [event["time"] for event in metadata["events"]])
+    comparison = compare_with_reference(off, "fig4")
     assert not comparison.passed and not comparison["Fc"].passed
