@@ -4,6 +4,9 @@
     python build_fmu.py ContactPlant     # only the ones named
     python build_fmu.py --dest some/dir  # elsewhere
 
+After the FMUs, ``dist/ApproachAndTouch.ssp`` is written from the two FMUs in the destination folder (the coupled
+system as an SSP 1.0 package, see ``harness/ssp.py``).
+
 Each model is one folder of ``fmu_src/``: its PythonFMU slave plus the modules it ships, every one under a name
 unique to that FMU (two FMUs in one process that ship a module of the same name would share it).
 ``fmu_src/model_description.py`` completes the modelDescription.xml at build time and is not shipped.
@@ -19,6 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent
 FMU_SRC = ROOT / "fmu_src"
 DIST = ROOT / "dist"
+SSP_NAME = "ApproachAndTouch.ssp"  # plant + controller as an SSP system, built after the FMUs
 
 
 @dataclass(frozen=True)
@@ -70,7 +74,18 @@ def main(argv: list[str] | None = None) -> int:
     for model in MODELS:
         if not args.models or model.name in args.models:
             print(f"built {build(model, args.dest)}")
+    fmus = {model.name: args.dest / f"{model.name}.fmu" for model in MODELS}
+    if all(fmu.is_file() for fmu in fmus.values()):
+        print(f"built {build_ssp(args.dest, fmus)}")
     return 0
+
+
+def build_ssp(dest: Path, fmus: dict[str, Path]) -> Path:
+    """The coupled system as an SSP 1.0 package, ``SSP_NAME`` beside the FMUs (the 4-step case)."""
+    from harness.ssp import approach_and_touch_ssp
+
+    return approach_and_touch_ssp(dest / SSP_NAME, strategy=4, plant_fmu=fmus["ContactPlant"],
+                                  controller_fmu=fmus["BangBangController"])
 
 
 if __name__ == "__main__":

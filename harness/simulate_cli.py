@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+import tempfile
 import warnings
 from pathlib import Path
 
@@ -13,7 +14,8 @@ from fmpy.util import write_csv
 
 from harness.cli_util import parse_start_values
 from harness.master import Master, MasterError
-from harness.scenario import approach_and_touch_system
+from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
+from harness.ssp import ssp_system
 
 DEFAULT_OUTPUT = Path("results") / "approach_and_touch.csv"
 
@@ -32,8 +34,12 @@ def register_cli(subparsers) -> None:
     parser = subparsers.add_parser(
         "simulate", help="co-simulate plant and controller FMUs, locating contact and switching events",
         description=__doc__)
-    parser.add_argument("--strategy", type=int, choices=range(5), default=4, metavar="N",
-                        help="0: constant Fd from the start (Fig. 2); 1-4: the paper's strategies (default 4)")
+    parser.add_argument("--strategy", type=int, choices=range(5), default=None, metavar="N",
+                        help="0: constant Fd from the start (Fig. 2); 1-4: the paper's strategies (default 4; "
+                             "with --ssp: the file's, and N replaces it, plant.v_start following the design)")
+    parser.add_argument("--ssp", type=Path, metavar="FILE",
+                        help="take the system (FMUs, connections, parameter values, events) from an SSP file, "
+                             "e.g. dist/ApproachAndTouch.ssp; --start-values apply on top of the file's values")
     parser.add_argument("--start-values", nargs="+", metavar="NAME VALUE", default=[],
                         help="e.g. plant.k 120 controller.Qm 12 (instance.variable pairs)")
     parser.add_argument("--start-time", type=float, default=0.0, help="default 0 s")
@@ -42,6 +48,8 @@ def register_cli(subparsers) -> None:
     parser.add_argument("--tolerance", type=_positive_float, default=1e-10,
                         help="event-time tolerance (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
+    parser.add_argument("--plant-fmu", type=Path, default=PLANT_FMU, help="swap in another plant FMU")
+    parser.add_argument("--controller-fmu", type=Path, default=CONTROLLER_FMU, help="swap in another controller FMU")
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help=f"CSV (default {DEFAULT_OUTPUT})")
     parser.add_argument("--stats-json", type=Path, help="write run statistics and located events as JSON")
     parser.add_argument("--plot", type=Path, help="write the figure (default: the CSV's name with .png)")
@@ -54,9 +62,20 @@ def run_simulate_cli(args, parser) -> int:
         parser.error(f"--stop-time {args.stop_time!r} must be after --start-time {args.start_time!r}")
     try:
         start_values = parse_start_values(args.start_values)
-        system = approach_and_touch_system(args.strategy, start_values)
+        if args.ssp is not None:
+            if args.plant_fmu != PLANT_FMU or args.controller_fmu != CONTROLLER_FMU:
+                raise ValueError("--plant-fmu and --controller-fmu do not apply with --ssp: the FMUs come from "
+                                 "the SSP file")
+            # the FMUs extracted from the SSP live until this function returns (the CLI skips atexit)
+            scratch = tempfile.TemporaryDirectory(prefix="ssp-")  # removed when collected
+            system = ssp_system(args.ssp, start_values, args.strategy, extract_to=scratch.name)
+        else:
+            system = approach_and_touch_system(4 if args.strategy is None else args.strategy, start_values,
+                                               args.plant_fmu, args.controller_fmu)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
+    strategy = next((int(i.start_values["strategy"]) for i in system.instances
+                     if i.name == "controller" and "strategy" in i.start_values), args.strategy)
     master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -98,6 +117,6 @@ def run_simulate_cli(args, parser) -> int:
 
         figure = args.plot or args.output.with_suffix(".png")
         mode = "fixed step" if args.fixed_step else "event location"
-        title = f"strategy {args.strategy}, h = {args.step} s, {mode}"
+        title = f"strategy {strategy}, h = {args.step} s, {mode}"
         print(f"wrote {plot_approach_and_touch(result, figure, title)}")
     return 0

@@ -1,0 +1,513 @@
+"""The approach-and-touch system as an SSP 1.0 package (``.ssp``), and an SSP reader for the master.
+
+An ``.ssp`` is a zip holding ``SystemStructure.ssd`` (the system: components, their connectors, the
+connections, parameter values, a default experiment) and the FMUs under ``resources/``.  The same file runs
+in FMPy (``fmpy.ssp.simulation.simulate_ssp``), OSP libcosim (``libcosimpy``), ecos (``ecospy``) and in
+this project's master (``python -m harness simulate --ssp FILE``).  What is written, and why:
+
+* one component per FMU instance, ``source="resources/<file>.fmu"``, with a connector for every input and
+  output of the FMU (type and unit from its modelDescription; the units are declared in ``ssd:Units``);
+* the start values as a ``ssd:ParameterBinding`` *inside each component* with an inline
+  ``ssv:ParameterSet`` whose parameter names are the FMU's variable names.  That is the form every one of
+  those tools reads: libcosim applies a component's first set by default, ecos applies the sets named in
+  ``init(parameter_set=NAME)``, FMPy reads it (but does not apply it: its ``simulate_ssp`` takes the values
+  as its ``parameter_set`` argument, see ``fmpy_parameter_set``);
+* a ``ssd:DefaultExperiment`` with the OSP annotation ``osp:FixedStepAlgorithm`` (libcosim then needs no step
+  size of its own);
+* an annotation of this project on the system (type ``ANNOTATION_TYPE``) listing the event indicators and
+  time-event sources of the master's ``System``; other tools ignore it.
+
+The SSP has no way to say "this parameter takes that FMU's calculated parameter" (the master's
+``ParameterBinding``, ``controller.v_approach -> plant.v_start``): the writer refuses such a system, and
+``approach_and_touch_ssp`` writes ``plant.v_start`` as the number the controller will calculate.  Every
+namespace is declared on the root element (libcosim reads the XML without namespace processing: the
+prefixes ``ssd``, ``ssc``, ``ssv`` and ``osp`` must be spelled exactly so, and an ``xmlns`` attribute on an
+inner element would be taken for a child).  The zip is deterministic (fixed entry dates): the same FMUs
+give the same bytes.
+"""
+
+from __future__ import annotations
+
+import atexit
+import math
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass, field, replace
+from pathlib import Path, PurePosixPath
+
+from fmpy import read_model_description
+from lxml import etree
+
+from harness.master import Connection, EventIndicator, Instance, ParameterBinding, System
+
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+MASTER = "urn:approach-and-touch-fmu:master"
+NSMAP = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "osp": OSP, "master": MASTER}
+ANNOTATION_TYPE = "approach-and-touch-fmu.master"  # events for harness.master; other tools skip it
+OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+
+SSD_NAME = "SystemStructure.ssd"
+DIST = Path(__file__).resolve().parent.parent / "dist"
+SSP_FILE = DIST / "ApproachAndTouch.ssp"
+DEFAULT_STEP = 1e-4  # the fixed communication step written for fixed-step masters [s]
+DEFAULT_STOP_TIME = 1.0
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+#: The paper's values (Figs. 3-6), written explicitly for both FMUs (they are also the FMUs' defaults).
+PAPER_START_VALUES = {
+    "plant.m": 1.0, "plant.k": 100.0, "plant.c": 2.0, "plant.delta": 0.1, "plant.x1_start": 0.0,
+    "plant.x2_start": 0.0,
+    "controller.m": 1.0, "controller.k": 100.0, "controller.c": 2.0, "controller.Fd": 5.0, "controller.Qm": 10.0,
+}
+
+
+class SspError(ValueError):
+    """An SSP file this module cannot write or read, with the reason."""
+
+
+def _q(namespace: str, tag: str) -> str:
+    return f"{{{namespace}}}{tag}"
+
+
+def _number(value) -> str:
+    """A value as SSP text: booleans as true/false, integers as integers, floats round-trip exact (repr)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    value = float(value)
+    if not math.isfinite(value):
+        raise SspError(f"value {value!r} is not finite; an SSP parameter value must be")
+    return repr(value)
+
+
+# --- writing --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Experiment:
+    start_time: float = 0.0
+    stop_time: float = DEFAULT_STOP_TIME
+    step: float = DEFAULT_STEP  # written as the OSP fixed-step algorithm's baseStepSize
+
+
+def _typed_value(variable, value):
+    """``value`` converted to the FMU variable's type (Integer and Boolean start values arrive as floats)."""
+    if variable.type == "Real":
+        return float(value)
+    if variable.type in ("Integer", "Enumeration"):
+        if float(value) != int(value):
+            raise SspError(f"{variable.name} is an {variable.type}; {value!r} is not a whole number")
+        return int(value)
+    if variable.type == "Boolean":
+        return bool(value)
+    raise SspError(f"{variable.name}: type {variable.type} is not supported")
+
+
+def system_structure(system: System, experiment: Experiment = Experiment(), name: str = "ApproachAndTouch",
+                     parameter_set: str = "default", description: str | None = None) -> tuple[bytes, dict]:
+    """The SystemStructure.ssd text of ``system`` and the FMUs to ship: ``{"resources/X.fmu": Path}``."""
+    if system.bindings:
+        listed = ", ".join(f"{b.source} -> {b.target}" for b in system.bindings)
+        raise SspError(f"an SSP cannot express parameter bindings ({listed}): set the target values instead")
+    root = etree.Element(_q(SSD, "SystemStructureDescription"), nsmap=NSMAP)
+    root.set("version", "1.0")
+    root.set("name", name)
+    root.set("generationTool", "approach-and-touch-fmu harness.ssp")
+    system_node = etree.SubElement(root, _q(SSD, "System"), name=name)
+    if description:
+        system_node.set("description", description)
+    elements = etree.SubElement(system_node, _q(SSD, "Elements"))
+    resources: dict[str, Path] = {}
+    units: dict[str, dict] = {}
+    kinds: dict[str, dict[str, str]] = {}
+    for instance in system.instances:
+        fmu = Path(instance.fmu)
+        source = f"resources/{fmu.name}"
+        if source in resources and resources[source].resolve() != fmu.resolve():
+            raise SspError(f"two different FMUs are both named {fmu.name}")
+        resources[source] = fmu
+        model = read_model_description(str(fmu))
+        variables = {v.name: v for v in model.modelVariables}
+        unit_definitions = {u.name: u.baseUnit for u in model.unitDefinitions}
+        component = etree.SubElement(elements, _q(SSD, "Component"), name=instance.name,
+                                     type="application/x-fmu-sharedlibrary", source=source)
+        connectors = etree.SubElement(component, _q(SSD, "Connectors"))
+        kinds[instance.name] = {}
+        for v in model.modelVariables:
+            if v.causality not in ("input", "output"):
+                continue
+            if v.type not in ("Real", "Integer", "Boolean"):
+                raise SspError(f"{instance.name}.{v.name}: type {v.type} is not supported")
+            connector = etree.SubElement(connectors, _q(SSD, "Connector"), name=v.name, kind=v.causality)
+            typed = etree.SubElement(connector, _q(SSC, v.type))
+            unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+            if v.type == "Real" and unit:
+                typed.set("unit", unit)
+                units[unit] = unit_definitions.get(unit)
+            kinds[instance.name][v.name] = v.type
+        if instance.start_values:
+            bindings = etree.SubElement(component, _q(SSD, "ParameterBindings"))
+            binding = etree.SubElement(bindings, _q(SSD, "ParameterBinding"))
+            values = etree.SubElement(binding, _q(SSD, "ParameterValues"))
+            parameter_set_node = etree.SubElement(values, _q(SSV, "ParameterSet"), version="1.0", name=parameter_set)
+            parameters = etree.SubElement(parameter_set_node, _q(SSV, "Parameters"))
+            unknown = [name for name in instance.start_values if name not in variables]
+            if unknown:
+                raise SspError(f"{instance.name} ({fmu.name}) has no variable {unknown[0]!r}")
+            order = list(variables)
+            for variable_name, value in sorted(instance.start_values.items(), key=lambda item: order.index(item[0])):
+                variable = variables[variable_name]
+                parameter = etree.SubElement(parameters, _q(SSV, "Parameter"), name=variable_name)
+                etree.SubElement(parameter, _q(SSV, "Integer" if variable.type == "Enumeration" else variable.type),
+                                 value=_number(_typed_value(variable, value)))
+    connections = etree.SubElement(system_node, _q(SSD, "Connections"))
+    for connection in system.connections:
+        (start, start_name), (end, end_name) = _split(connection.source), _split(connection.target)
+        for instance, variable in ((start, start_name), (end, end_name)):
+            if variable not in kinds.get(instance, {}):
+                raise SspError(f"connection {connection.source} -> {connection.target}: {instance}.{variable} "
+                               "is no input or output of an instance")
+        if kinds[start][start_name] != kinds[end][end_name]:
+            raise SspError(f"connection {connection.source} -> {connection.target} joins different types")
+        etree.SubElement(connections, _q(SSD, "Connection"), startElement=start, startConnector=start_name,
+                         endElement=end, endConnector=end_name)
+    if system.indicators or system.time_events:
+        annotations = etree.SubElement(system_node, _q(SSD, "Annotations"))
+        annotation = etree.SubElement(annotations, _q(SSC, "Annotation"), type=ANNOTATION_TYPE)
+        events = etree.SubElement(annotation, _q(MASTER, "Events"))
+        for indicator in system.indicators:
+            node = etree.SubElement(events, _q(MASTER, "StateEvent"), variable=indicator.variable)
+            if indicator.direction:
+                node.set("direction", str(indicator.direction))
+            if indicator.level:
+                node.set("level", _number(indicator.level))
+        for source in system.time_events:
+            etree.SubElement(events, _q(MASTER, "TimeEvent"), variable=source)
+    if units:
+        units_node = etree.SubElement(root, _q(SSD, "Units"))
+        for unit, base in sorted(units.items()):
+            unit_node = etree.SubElement(units_node, _q(SSC, "Unit"), name=unit)
+            base_node = etree.SubElement(unit_node, _q(SSC, "BaseUnit"))
+            for exponent in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+                power = getattr(base, exponent, 0) if base is not None else 0
+                if power:
+                    base_node.set(exponent, str(int(power)))
+            for attribute, neutral in (("factor", 1.0), ("offset", 0.0)):
+                number = getattr(base, attribute, neutral) if base is not None else neutral
+                if number != neutral:
+                    base_node.set(attribute, _number(number))
+    default = etree.SubElement(root, _q(SSD, "DefaultExperiment"), startTime=_number(experiment.start_time),
+                               stopTime=_number(experiment.stop_time))
+    annotations = etree.SubElement(default, _q(SSD, "Annotations"))
+    osp = etree.SubElement(annotations, _q(SSC, "Annotation"), type=OSP_ANNOTATION_TYPE)
+    algorithm = etree.SubElement(osp, _q(OSP, "Algorithm"))
+    etree.SubElement(algorithm, _q(OSP, "FixedStepAlgorithm"), baseStepSize=_number(experiment.step))
+    etree.indent(root, space="  ")
+    text = etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+    validate_ssd(text)
+    return text, resources
+
+
+def write_ssp(path: Path | str, system: System, experiment: Experiment = Experiment(), **ssd_options) -> Path:
+    """Write ``system`` as an SSP 1.0 package: SystemStructure.ssd and the FMUs under resources/."""
+    text, resources = system_structure(system, experiment, **ssd_options)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(path.name + ".partial")
+    with zipfile.ZipFile(partial, "w") as archive:
+        entry = zipfile.ZipInfo(SSD_NAME, date_time=_ZIP_DATE)
+        entry.compress_type = zipfile.ZIP_DEFLATED
+        entry.external_attr = 0o644 << 16
+        archive.writestr(entry, text)
+        for name, fmu in sorted(resources.items()):
+            entry = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+            entry.compress_type = zipfile.ZIP_STORED  # an FMU is compressed already
+            entry.external_attr = 0o644 << 16
+            archive.writestr(entry, Path(fmu).read_bytes())
+    partial.replace(path)
+    return path
+
+
+def approach_and_touch_start_values(strategy: int = 4, start_values: dict | None = None) -> dict[str, float]:
+    """The paper's values for ``strategy`` with ``plant.v_start`` set to the controller's design v_approach
+    (what the master's parameter binding would copy at initialization), unless ``start_values`` sets it."""
+    from harness.design import DEFAULTS, design
+
+    values = {**PAPER_START_VALUES, "controller.strategy": int(strategy), **(start_values or {})}
+    if "plant.v_start" not in values:
+        if values["controller.strategy"] == 0:
+            v_start = 0.0  # strategy 0 has no design; the controller reports v_approach = 0
+        else:
+            model = {name: float(values.get(f"controller.{name}", default)) for name, default in DEFAULTS.items()}
+            v_start = design(values["controller.strategy"], **model).v_approach
+        values["plant.v_start"] = v_start
+    return values
+
+
+def approach_and_touch_ssp(path: Path | str = SSP_FILE, strategy: int = 4, start_values: dict | None = None,
+                           plant_fmu: Path | str | None = None, controller_fmu: Path | str | None = None,
+                           experiment: Experiment = Experiment()) -> Path:
+    """Write the approach-and-touch system (harness.scenario) for ``strategy`` as an .ssp.
+
+    ``plant.v_start`` is the controller's design approach velocity, written as a number (see the module
+    docstring); the parameter set is named ``strategy<N>``.  The FMUs default to those of dist/.
+    """
+    from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
+
+    values = approach_and_touch_start_values(strategy, start_values)
+    system = approach_and_touch_system(strategy, values, plant_fmu or PLANT_FMU, controller_fmu or CONTROLLER_FMU)
+    description = (f"Approach-and-touch (ContactPlant + BangBangController), strategy {strategy}, "
+                   f"approach at v_start = {values['plant.v_start']!r} m/s")
+    return write_ssp(path, system, experiment, name="ApproachAndTouch", parameter_set=f"strategy{strategy}",
+                     description=description)
+
+
+# --- validation and reading ----------------------------------------------------------------------------
+
+
+def validate_ssd(text: bytes) -> None:
+    """Validate SystemStructure.ssd against the SSP 1.0 schemas (the copies that ship with FMPy).
+
+    The SSD schema takes the content of ``ssd:ParameterValues`` as any XML (an XML Schema 1.0 restriction):
+    every inline ``ssv:ParameterSet`` is validated on its own against the SSV schema.
+    """
+    from fmpy.ssp.ssd import validate_tree
+
+    root = etree.fromstring(text)
+    try:
+        validate_tree(root, "SystemStructureDescription.xsd")
+    except Exception as error:  # noqa: BLE001 - fmpy raises a bare Exception with the schema's messages
+        raise SspError(str(error)) from None
+    for number, parameter_set in enumerate(root.iter(_q(SSV, "ParameterSet")), start=1):
+        try:
+            validate_tree(etree.fromstring(etree.tostring(parameter_set)), "SystemStructureParameterValues.xsd")
+        except Exception as error:  # noqa: BLE001
+            message = str(error).replace("Failed to validate SystemStructure.ssd",
+                                         f"SystemStructure.ssd: inline ssv:ParameterSet {number} "
+                                         f"({parameter_set.get('name')!r}, line {parameter_set.sourceline})")
+            raise SspError(message) from None
+
+
+def _split(qualified: str) -> tuple[str, str]:
+    instance, dot, variable = qualified.partition(".")
+    if not dot:
+        raise SspError(f"{qualified!r} must be written instance.variable")
+    return instance, variable
+
+
+def _parameter_value(node, where: str):
+    for kind in ("Real", "Integer", "Boolean"):
+        typed = node.find(_q(SSV, kind))
+        if typed is not None:
+            text = typed.get("value")
+            if kind == "Real":
+                return float(text)
+            if kind == "Integer":
+                return int(text)
+            return text.strip() in ("true", "1")
+    raise SspError(f"{where}: parameter {node.get('name')!r} has a type this reader does not support")
+
+
+@dataclass
+class SspSystem:
+    """An .ssp read for the master: the ``System``, its default experiment and where its FMUs were put."""
+
+    system: System
+    experiment: Experiment
+    name: str
+    parameter_sets: list[str] = field(default_factory=list)
+    folder: Path | None = None  # the extracted FMUs
+
+
+def _parameter_sets(archive: zipfile.ZipFile, element, where: str, validate: bool) -> list[tuple[str, dict]]:
+    """The (name, {parameter: value}) sets of an element's ParameterBindings, in document order."""
+    found = []
+    for binding in element.findall(f"{{{SSD}}}ParameterBindings/{{{SSD}}}ParameterBinding"):
+        if binding.find(_q(SSD, "ParameterMapping")) is not None:
+            raise SspError(f"{where}: ParameterMapping is not supported by this reader")
+        if binding.get("prefix"):
+            raise SspError(f"{where}: ParameterBinding prefix is not supported by this reader")
+        source = binding.get("source")
+        if source:
+            if binding.get("sourceBase", "SSD") != "SSD":
+                raise SspError(f"{where}: ParameterBinding sourceBase other than SSD is not supported")
+            try:
+                parameter_set = etree.fromstring(archive.read(str(PurePosixPath(source))))
+            except KeyError:
+                raise SspError(f"{where}: parameter file {source!r} is not in the SSP file") from None
+            if validate:
+                from fmpy.ssp.ssd import validate_tree
+
+                try:
+                    validate_tree(parameter_set, "SystemStructureParameterValues.xsd")
+                except Exception as error:  # noqa: BLE001
+                    raise SspError(f"{source}: {error}") from None
+        else:
+            parameter_set = binding.find(f"{{{SSD}}}ParameterValues/{{{SSV}}}ParameterSet")
+            if parameter_set is None:
+                continue
+        values = {p.get("name"): _parameter_value(p, where)
+                  for p in parameter_set.findall(f"{{{SSV}}}Parameters/{{{SSV}}}Parameter")}
+        found.append((parameter_set.get("name", ""), values))
+    return found
+
+
+def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: bool = True) -> SspSystem:
+    """Read an .ssp into a ``harness.master.System``.
+
+    Components become instances (their FMUs extracted into ``extract_to``, by default a temporary folder
+    removed by an atexit handler: a process that ends with ``os._exit``, as the CLI and the test session
+    do, passes its own folder), connections become connections, the parameter bindings of the components and of the
+    system become start values (applied in document order, the system's last, as the standard orders
+    them), and this project's annotation gives the event indicators and time-event sources (without it
+    the master has none and steps like a fixed-step master).  Supported: one flat system of FMU
+    components, inline or ``.ssv`` parameter sets; not supported (an ``SspError`` says so): nested
+    systems, system connectors, parameter mappings, connection transformations.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise SspError(f"SSP file {str(path)!r} does not exist")
+    try:
+        archive = zipfile.ZipFile(path)
+    except zipfile.BadZipFile:
+        raise SspError(f"{str(path)!r} is not an SSP file (not a zip archive)") from None
+    with archive:
+        try:
+            text = archive.read(SSD_NAME)
+        except KeyError:
+            raise SspError(f"{str(path)!r} has no {SSD_NAME}") from None
+        if validate:
+            validate_ssd(text)
+        root = etree.fromstring(text)
+        system_node = root.find(_q(SSD, "System"))
+        if system_node.find(f"{{{SSD}}}Connectors") is not None:
+            raise SspError("system connectors are not supported by this reader")
+        folder = Path(extract_to) if extract_to is not None else _temporary_folder()
+        folder.mkdir(parents=True, exist_ok=True)
+        instances: list[Instance] = []
+        set_names: list[str] = []
+        elements = system_node.find(_q(SSD, "Elements"))
+        for element in (elements if elements is not None else []):
+            if not isinstance(element.tag, str):
+                continue
+            if element.tag != _q(SSD, "Component"):
+                raise SspError(f"element {etree.QName(element).localname} {element.get('name')!r} is not "
+                               "supported by this reader (only FMU components)")
+            name, source = element.get("name"), element.get("source")
+            kind = element.get("type", "application/x-fmu-sharedlibrary")
+            if kind != "application/x-fmu-sharedlibrary":
+                raise SspError(f"component {name!r} has type {kind!r}; only FMUs are supported")
+            member = str(PurePosixPath(source))
+            if member not in archive.namelist():
+                raise SspError(f"component {name!r}: {source!r} is not in the SSP file (only FMUs inside it "
+                               "are supported)")
+            target = folder / name / PurePosixPath(member).name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(archive.read(member))
+            start_values = {}
+            for set_name, values in _parameter_sets(archive, element, f"component {name!r}", validate):
+                start_values.update(values)
+                set_names.append(set_name)
+            instances.append(Instance(name, target, start_values))
+        by_name = {instance.name: instance for instance in instances}
+        for set_name, values in _parameter_sets(archive, system_node, "system", validate):
+            set_names.append(set_name)
+            for qualified, value in values.items():
+                instance, variable = _split(qualified)
+                if instance not in by_name:
+                    raise SspError(f"system parameter {qualified!r} names no component")
+                by_name[instance].start_values[variable] = value
+        connections = []
+        for node in system_node.findall(f"{{{SSD}}}Connections/{{{SSD}}}Connection"):
+            if node.get("startElement") is None or node.get("endElement") is None:
+                raise SspError("connections to system connectors are not supported by this reader")
+            if len(node):
+                raise SspError(f"connection {node.get('startElement')}.{node.get('startConnector')} -> "
+                               f"{node.get('endElement')}.{node.get('endConnector')}: transformations are "
+                               "not supported by this reader")
+            connections.append(Connection(f"{node.get('startElement')}.{node.get('startConnector')}",
+                                          f"{node.get('endElement')}.{node.get('endConnector')}"))
+        indicators, time_events = [], []
+        for annotation in system_node.findall(f"{{{SSD}}}Annotations/{{{SSC}}}Annotation"):
+            if annotation.get("type") != ANNOTATION_TYPE:
+                continue
+            for event in annotation.iter(_q(MASTER, "StateEvent")):
+                indicators.append(EventIndicator(event.get("variable"), int(event.get("direction", "0")),
+                                                 float(event.get("level", "0"))))
+            time_events += [event.get("variable") for event in annotation.iter(_q(MASTER, "TimeEvent"))]
+        experiment = Experiment()
+        default = root.find(_q(SSD, "DefaultExperiment"))
+        if default is not None:
+            step = default.find(f"{{{SSD}}}Annotations/{{{SSC}}}Annotation/{{{OSP}}}Algorithm/"
+                                f"{{{OSP}}}FixedStepAlgorithm")
+            experiment = Experiment(float(default.get("startTime", 0.0)),
+                                    float(default.get("stopTime", DEFAULT_STOP_TIME)),
+                                    float(step.get("baseStepSize")) if step is not None else DEFAULT_STEP)
+    system = System(instances=instances, connections=connections, indicators=indicators, time_events=time_events)
+    return SspSystem(system, experiment, root.get("name"), list(dict.fromkeys(set_names)), folder)
+
+
+def ssp_system(path: Path | str, start_values: dict[str, float] | None = None, strategy: int | None = None,
+               extract_to: Path | str | None = None) -> System:
+    """The ``System`` of an .ssp, with ``start_values`` (``instance.variable`` names) applied on top.
+
+    ``strategy`` (for the approach-and-touch system) sets ``controller.strategy`` and, unless
+    ``start_values`` sets ``plant.v_start``, replaces the file's ``plant.v_start`` by the master's binding
+    ``controller.v_approach -> plant.v_start``, as ``harness.scenario`` does.
+    """
+    system = load_ssp(path, extract_to).system
+    values = dict(start_values or {})
+    bindings = []
+    if strategy is not None:
+        values["controller.strategy"] = strategy
+        if "plant.v_start" not in values:
+            bindings.append(ParameterBinding("controller.v_approach", "plant.v_start"))
+    return with_start_values(system, values, bindings)
+
+
+def with_start_values(system: System, start_values: dict, bindings: list[ParameterBinding] = ()) -> System:
+    """``system`` with ``start_values`` (``instance.variable``) merged into its instances' start values;
+    the targets of ``bindings`` lose their start values and are set by the bindings instead."""
+    per_instance = {instance.name: dict(instance.start_values) for instance in system.instances}
+    for qualified, value in start_values.items():
+        instance, variable = _split(qualified)
+        if instance not in per_instance:
+            raise ValueError(f"start value {qualified!r}: the SSP has no instance {instance!r}; "
+                             f"instances: {', '.join(per_instance)}")
+        per_instance[instance][variable] = value
+    for binding in bindings:
+        instance, variable = _split(binding.target)
+        per_instance[instance].pop(variable, None)
+    instances = [replace(instance, start_values=per_instance[instance.name]) for instance in system.instances]
+    return replace(system, instances=instances, bindings=[*system.bindings, *bindings])
+
+
+def fmpy_parameter_set(path: Path | str):
+    """The parameter values of an .ssp as the ``parameter_set`` argument of FMPy's ``simulate_ssp``.
+
+    FMPy's ``simulate_ssp`` reads the SSD's parameter bindings but does not apply them; it applies a
+    parameter set passed to it, whose names carry the component (``plant.v_start``).  This gathers the
+    components' bindings (as FMPy's ``read_ssd`` parsed them) into such a set.
+    """
+    from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
+
+    ssd = read_ssd(str(path))
+    merged = ParameterSet(name="from SystemStructure.ssd")
+    for component in find_components(ssd.system):
+        for binding in component.parameterBindings:
+            for parameter_set in binding.parameterValues:
+                for parameter in parameter_set.parameters:
+                    merged.parameters.append(Parameter(name=f"{component.name}.{parameter.name}",
+                                                       type=parameter.type, value=parameter.value))
+    return merged
+
+
+def _temporary_folder() -> Path:
+    folder = Path(tempfile.mkdtemp(prefix="ssp-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return folder

@@ -1,0 +1,275 @@
+"""dist/ApproachAndTouch.ssp: what it holds, that it is valid SSP 1.0 and up to date, and harness.ssp's reader."""
+
+from __future__ import annotations
+
+import io
+import zipfile
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from fmpy.ssp.ssd import find_components, read_ssd
+from lxml import etree
+
+import build_fmu
+from harness import ssp
+from harness.__main__ import main
+from harness.design import design
+from harness.master import Connection, EventIndicator, Master, ParameterBinding
+from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
+
+SHIPPED = build_fmu.DIST / build_fmu.SSP_NAME
+PAPER = {"m": 1.0, "k": 100.0, "c": 2.0, "Fd": 5.0, "Qm": 10.0}
+
+
+def ssd_of(path) -> bytes:
+    with zipfile.ZipFile(path) as archive:
+        return archive.read("SystemStructure.ssd")
+
+
+def rezip(path, target, ssd_text: bytes):
+    """A copy of the SSP at ``path`` with another SystemStructure.ssd."""
+    with zipfile.ZipFile(path) as source, zipfile.ZipFile(target, "w") as copy:
+        for name in source.namelist():
+            copy.writestr(name, ssd_text if name == "SystemStructure.ssd" else source.read(name))
+    return target
+
+
+# --- the shipped file -------------------------------------------------------------------------------------
+
+
+def test_the_shipped_ssp_is_what_build_fmu_makes_of_the_dist_fmus(tmp_path):
+    assert SHIPPED.exists(), f"{SHIPPED} is missing: run `python build_fmu.py`"
+    fresh = build_fmu.build_ssp(tmp_path, {"ContactPlant": PLANT_FMU, "BangBangController": CONTROLLER_FMU})
+    stale = "dist/ApproachAndTouch.ssp is stale against dist/*.fmu or harness/ssp.py: run `python build_fmu.py`"
+    assert ssd_of(SHIPPED) == ssd_of(fresh), stale
+    with zipfile.ZipFile(SHIPPED) as archive:
+        assert sorted(archive.namelist()) == ["SystemStructure.ssd", "resources/BangBangController.fmu",
+                                              "resources/ContactPlant.fmu"]
+        assert archive.read("resources/ContactPlant.fmu") == PLANT_FMU.read_bytes(), stale
+        assert archive.read("resources/BangBangController.fmu") == CONTROLLER_FMU.read_bytes(), stale
+    assert fresh.read_bytes() == SHIPPED.read_bytes()  # deterministic: same FMUs, same bytes
+
+
+def test_build_fmu_writes_the_ssp_after_the_fmus(built_fmus, tmp_path):
+    written = build_fmu.build_ssp(tmp_path, built_fmus)
+    assert written == tmp_path / "ApproachAndTouch.ssp"
+    plant = ssp.load_ssp(written, extract_to=tmp_path / "fmus").system.instances[0]
+    assert plant.start_values["v_start"] == design(4, **PAPER).v_approach
+
+
+def test_the_shipped_ssp_validates_against_the_ssp_schemas():
+    ssp.validate_ssd(ssd_of(SHIPPED))  # the SSD schema, and every inline parameter set against the SSV schema
+    described = read_ssd(str(SHIPPED), validate=True)  # FMPy reads it with validation on
+    assert described.version == "1.0" and described.name == "ApproachAndTouch"
+    assert [(c.name, c.source) for c in find_components(described.system)] == [
+        ("plant", "resources/ContactPlant.fmu"), ("controller", "resources/BangBangController.fmu")]
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    (b'kind="input"', b'kind="sideways"', "kind"),
+    (b'<ssv:Real value="100.0"/>', b'<ssv:Real valu="100.0"/>', "valu"),
+    (b'ssv:ParameterSet version="1.0"', b"ssv:ParameterSet", "version"),
+])
+def test_validation_catches_a_broken_ssd(old, new, message):
+    text = ssd_of(SHIPPED)
+    assert old in text
+    with pytest.raises(ssp.SspError, match=message):
+        ssp.validate_ssd(text.replace(old, new, 1))
+
+
+def test_the_shipped_ssp_holds_the_4_step_case():
+    root = etree.fromstring(ssd_of(SHIPPED))
+    ns = ssp.NSMAP
+    connections = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+                   for c in root.iterfind("ssd:System/ssd:Connections/ssd:Connection", ns)]
+    assert connections == [("plant", "Fc", "controller", "Fc"), ("controller", "Q", "plant", "Q")]
+
+    def parameters(component):
+        found = root.find(f"ssd:System/ssd:Elements/ssd:Component[@name='{component}']", ns)
+        (parameter_set,) = found.iterfind("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/"
+                                          "ssv:ParameterSet", ns)
+        assert parameter_set.get("name") == "strategy4"
+        return {p.get("name"): (etree.QName(p[0]).localname, p[0].get("value"))
+                for p in parameter_set.iterfind("ssv:Parameters/ssv:Parameter", ns)}
+
+    plant, controller = parameters("plant"), parameters("controller")
+    assert controller["strategy"] == ("Integer", "4")
+    assert {name: float(controller[name][1]) for name in PAPER} == PAPER
+    v_approach = design(4, **PAPER).v_approach  # what the controller calculates (the same code is in its FMU)
+    assert plant["v_start"] == ("Real", repr(v_approach))
+    assert float(plant["v_start"][1]) == pytest.approx(3.540496703628003, abs=1e-14)  # tests/reference/fig6
+    assert {name: float(plant[name][1]) for name in ("m", "k", "c", "delta", "x1_start")} == \
+        {"m": 1.0, "k": 100.0, "c": 2.0, "delta": 0.1, "x1_start": 0.0}
+
+    default = root.find("ssd:DefaultExperiment", ns)
+    assert (float(default.get("startTime")), float(default.get("stopTime"))) == (0.0, 1.0)
+    (algorithm,) = default.iterfind("ssd:Annotations/ssc:Annotation[@type='com.opensimulationplatform']/"
+                                    "osp:Algorithm/osp:FixedStepAlgorithm", ns)
+    assert float(algorithm.get("baseStepSize")) == 1e-4
+
+
+def test_every_namespace_is_declared_on_the_root_element():
+    """libcosim reads the SSD without namespaces: an xmlns attribute on an inner element becomes a child."""
+    text = ssd_of(SHIPPED)
+    assert text.count(b"xmlns:") == len(ssp.NSMAP)
+    root = etree.fromstring(text)
+    assert root.nsmap == ssp.NSMAP
+    prefixes = {etree.QName(element).namespace: element.prefix for element in root.iter()}
+    assert prefixes == {ssp.SSD: "ssd", ssp.SSC: "ssc", ssp.SSV: "ssv", ssp.OSP: "osp", ssp.MASTER: "master"}
+
+
+def test_fmpy_parameter_set_carries_the_component_names():
+    values = {p.name: p.value for p in ssp.fmpy_parameter_set(SHIPPED).parameters}
+    assert values["plant.v_start"] == repr(design(4, **PAPER).v_approach)
+    assert values["controller.strategy"] == "4"
+    assert len(values) == 13
+
+
+# --- the reader and our master ---------------------------------------------------------------------------
+
+
+def test_the_reader_gives_the_scenarios_system(tmp_path):
+    read = ssp.load_ssp(SHIPPED, extract_to=tmp_path)
+    expected = approach_and_touch_system(4, ssp.approach_and_touch_start_values(4))
+    assert read.name == "ApproachAndTouch" and read.parameter_sets == ["strategy4"]
+    assert read.experiment == ssp.Experiment(0.0, 1.0, 1e-4)
+    assert read.system.connections == expected.connections
+    assert read.system.indicators == expected.indicators
+    assert read.system.time_events == expected.time_events
+    assert read.system.bindings == []
+    for got, want in zip(read.system.instances, expected.instances):
+        assert got.name == want.name and got.fmu.name == want.fmu.name
+        assert got.fmu.read_bytes() == want.fmu.read_bytes()
+        assert got.start_values == want.start_values
+
+
+def test_our_master_on_the_ssp_is_our_master_on_the_scenario(tmp_path):
+    from_ssp = Master(ssp.ssp_system(SHIPPED, extract_to=tmp_path), step=1e-2).simulate(0.0, 1.0)
+    from_scenario = Master(approach_and_touch_system(4), step=1e-2).simulate(0.0, 1.0)
+    assert from_ssp.values.dtype == from_scenario.values.dtype
+    for name in from_ssp.values.dtype.names:
+        assert np.array_equal(from_ssp.values[name], from_scenario.values[name]), name
+    assert from_ssp.statistics.events == from_scenario.statistics.events
+
+
+def test_a_strategy_replaces_the_files_and_binds_v_start(tmp_path):
+    system = ssp.ssp_system(SHIPPED, {"controller.Qm": 12.0}, strategy=2, extract_to=tmp_path / "a")
+    plant, controller = system.instances
+    assert "v_start" not in plant.start_values
+    assert controller.start_values["strategy"] == 2 and controller.start_values["Qm"] == 12.0
+    assert system.bindings == [ParameterBinding("controller.v_approach", "plant.v_start")]
+    explicit = ssp.ssp_system(SHIPPED, {"plant.v_start": 1.0}, strategy=2, extract_to=tmp_path / "b")
+    assert explicit.instances[0].start_values["v_start"] == 1.0 and explicit.bindings == []
+    with pytest.raises(ValueError, match="no instance 'wall'"):
+        ssp.ssp_system(SHIPPED, {"wall.k": 1.0}, extract_to=tmp_path / "c")
+
+
+def test_write_then_read_keeps_the_system(tmp_path):
+    system = approach_and_touch_system(2, {"plant.v_start": 1.0, "controller.contact_threshold": 0.5})
+    written = ssp.write_ssp(tmp_path / "s.ssp", system, ssp.Experiment(0.0, 2.0, 1e-3), parameter_set="mine")
+    read = ssp.load_ssp(written, extract_to=tmp_path / "fmus")
+    assert read.experiment == ssp.Experiment(0.0, 2.0, 1e-3) and read.parameter_sets == ["mine"]
+    assert read.folder == tmp_path / "fmus" and read.system.instances[0].fmu.is_file()
+    assert read.system.indicators == [EventIndicator("plant.gap"), EventIndicator("plant.impacts"),
+                                      EventIndicator("plant.Fc", direction=+1, level=0.5)]
+    assert [i.start_values for i in read.system.instances] == [i.start_values for i in system.instances]
+    assert isinstance(read.system.instances[1].start_values["strategy"], int)
+
+
+def test_the_writer_refuses_what_an_ssp_cannot_say(tmp_path):
+    with pytest.raises(ssp.SspError, match="parameter bindings"):
+        ssp.write_ssp(tmp_path / "a.ssp", approach_and_touch_system(4))  # v_start bound to v_approach
+    system = approach_and_touch_system(4, {"plant.v_start": 1.0, "plant.mass": 2.0})
+    with pytest.raises(ssp.SspError, match="no variable 'mass'"):
+        ssp.write_ssp(tmp_path / "b.ssp", system)
+    wrong = replace(approach_and_touch_system(4, {"plant.v_start": 1.0}),
+                    connections=[Connection("plant.impacts", "controller.Fc")])
+    with pytest.raises(ssp.SspError, match="different types"):
+        ssp.write_ssp(tmp_path / "c.ssp", wrong)
+    assert not list(tmp_path.glob("*.ssp"))
+
+
+def test_the_reader_applies_system_bindings_last_and_reads_ssv_files(tmp_path):
+    text = ssd_of(SHIPPED).decode()
+    system_binding = (
+        '<ssd:ParameterBindings><ssd:ParameterBinding source="resources/late.ssv"/></ssd:ParameterBindings>')
+    text = text.replace("    <ssd:Elements>", f"    {system_binding}\n    <ssd:Elements>", 1)  # schema order
+    ssv = (b'<?xml version="1.0" encoding="UTF-8"?>\n'
+           b'<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+           b'version="1.0" name="late"><ssv:Parameters><ssv:Parameter name="plant.k">'
+           b'<ssv:Real value="120.0"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>')
+    target = rezip(SHIPPED, tmp_path / "bound.ssp", text.encode())
+    with zipfile.ZipFile(target, "a") as archive:
+        archive.writestr("resources/late.ssv", ssv)
+    read = ssp.load_ssp(target, extract_to=tmp_path / "fmus")
+    assert read.system.instances[0].start_values["k"] == 120.0
+    assert read.parameter_sets == ["strategy4", "late"]
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda t: t.replace('<ssd:Connection startElement="plant" startConnector="Fc" endElement="controller" '
+                         'endConnector="Fc"/>',
+                         '<ssd:Connection startElement="plant" startConnector="Fc" endElement="controller" '
+                         'endConnector="Fc"><ssc:LinearTransformation factor="2.0"/></ssd:Connection>'),
+     "transformations"),
+    (lambda t: t.replace('source="resources/ContactPlant.fmu"', 'source="elsewhere/ContactPlant.fmu"'),
+     "not in the SSP file"),
+])
+def test_the_reader_says_what_it_does_not_support(tmp_path, edit, message):
+    text = ssd_of(SHIPPED).decode()
+    edited = edit(text)
+    assert edited != text
+    with pytest.raises(ssp.SspError, match=message):
+        ssp.load_ssp(rezip(SHIPPED, tmp_path / "x.ssp", edited.encode()), extract_to=tmp_path / "fmus")
+
+
+def test_the_reader_rejects_what_is_not_an_ssp(tmp_path):
+    with pytest.raises(ssp.SspError, match="does not exist"):
+        ssp.load_ssp(tmp_path / "missing.ssp")
+    (tmp_path / "plain.ssp").write_text("not a zip")
+    with pytest.raises(ssp.SspError, match="not a zip"):
+        ssp.load_ssp(tmp_path / "plain.ssp")
+    empty = io.BytesIO()
+    with zipfile.ZipFile(empty, "w") as archive:
+        archive.writestr("readme.txt", "")
+    (tmp_path / "empty.ssp").write_bytes(empty.getvalue())
+    with pytest.raises(ssp.SspError, match="no SystemStructure.ssd"):
+        ssp.load_ssp(tmp_path / "empty.ssp")
+
+
+# --- python -m harness simulate --ssp ---------------------------------------------------------------------
+
+
+def test_simulate_with_the_ssp_prints_what_the_default_scenario_prints(tmp_path, capsys):
+    assert main(["simulate", "--no-plot", "--output", str(tmp_path / "scenario.csv")]) == 0
+    from_scenario = capsys.readouterr().out
+    assert main(["simulate", "--ssp", str(SHIPPED), "--no-plot", "--output", str(tmp_path / "ssp.csv")]) == 0
+    from_ssp = capsys.readouterr().out
+    assert from_ssp.replace("ssp.csv", "scenario.csv") == from_scenario
+    assert (tmp_path / "ssp.csv").read_bytes() == (tmp_path / "scenario.csv").read_bytes()
+    assert "impacts: 1;" in from_ssp and "state event at t = 0.028244624523 s" in from_ssp
+
+
+def test_simulate_with_the_ssp_takes_a_strategy_and_start_values(tmp_path, capsys):
+    assert main(["simulate", "--ssp", str(SHIPPED), "--strategy", "2", "--start-values", "plant.delta", "0.2",
+                 "--no-plot", "--output", str(tmp_path / "r.csv")]) == 0
+    out = capsys.readouterr().out
+    t_contact = 0.2 / design(2, **PAPER).v_approach
+    assert "impacts: 1;" in out and f"state event at t = {t_contact:.9f}" in out
+
+
+def test_simulate_with_a_missing_ssp_file_exits_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stopped:
+        main(["simulate", "--ssp", str(tmp_path / "none.ssp"), "--output", str(tmp_path / "r.csv")])
+    assert stopped.value.code == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_simulate_with_the_ssp_refuses_other_fmus(tmp_path, capsys):
+    with pytest.raises(SystemExit) as stopped:
+        main(["simulate", "--ssp", str(SHIPPED), "--plant-fmu", str(PLANT_FMU.with_name("Other.fmu")),
+              "--output", str(tmp_path / "r.csv")])
+    assert stopped.value.code == 2
+    assert "do not apply with --ssp" in capsys.readouterr().err
+    assert not (tmp_path / "r.csv").exists()
