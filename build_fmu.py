@@ -47,7 +47,15 @@ MODELS = (
 
 
 def build(model: Model, dest: Path = DIST) -> Path:
+    import pythonfmu
     from pythonfmu import FmuBuilder
+
+    if not FmuBuilder.has_binary():
+        raise RuntimeError(
+            f"pythonfmu was imported from {Path(pythonfmu.__file__).parent}, which has no FMU binaries for "
+            "this platform (a copy shipped inside an FMU, imported when that FMU was loaded?): import the "
+            "installed pythonfmu before loading any FMU"
+        )
 
     dest.mkdir(parents=True, exist_ok=True)
     for folder in (FMU_SRC, FMU_SRC / model.folder):

@@ -10,6 +10,7 @@ this command).  For our master it also separates the time spent inside FMU calls
 from __future__ import annotations
 
 import json
+import math
 import platform
 import statistics
 import time
@@ -231,8 +232,22 @@ def summarize(points: list[Point]) -> dict:
             entry.update(best_h=best.step, best_error_x2=best.error_x2,
                          wall_ratio_at_best=best.wall_seconds / ours.wall_seconds,
                          error_ratio_at_best=best.error_x2 / ours.error_x2)
+            entry.update(extrapolate_to_equal_error(measured, ours))
         summary["fixed_step_masters"][name] = entry
     return summary
+
+
+def extrapolate_to_equal_error(measured: list[Point], ours: Point) -> dict:
+    """EXTRAPOLATION beyond the measured range: fit error = C h^p through the two finest points, and take
+    the wall time as proportional to 1/h, to estimate the step and the wall time at our error."""
+    finest = sorted(measured, key=lambda p: p.step)[:2]
+    if len(finest) < 2 or finest[0].error_x2 >= finest[1].error_x2:
+        return {}
+    order = math.log(finest[1].error_x2 / finest[0].error_x2) / math.log(finest[1].step / finest[0].step)
+    step = finest[0].step * (ours.error_x2 / finest[0].error_x2) ** (1.0 / order)
+    wall = finest[0].wall_seconds * finest[0].step / step
+    return {"extrapolated_order": order, "extrapolated_h_for_our_error": step,
+            "extrapolated_wall_ratio_at_equal_error": wall / ours.wall_seconds}
 
 
 def plot(results: dict, path: Path) -> Path:

@@ -23,18 +23,24 @@ names it).  ``fixed_step=True`` does no cutting and no location, like the master
 from __future__ import annotations
 
 import math
+import shutil
 import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pythonfmu  # noqa: F401 - see below
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 from harness import events
 from harness.fmi_log import FmiLog
+
+# Every PythonFMU FMU ships a copy of pythonfmu in its resources/ and imports it by that name when it is
+# instantiated. Importing the installed package first makes every FMU in this process use it, and keeps
+# build_fmu.py from picking up a copy without binaries (it would then build FMUs that cannot run).
 
 MAX_EVENTS_AT_ONE_INSTANT = 20
 
@@ -182,10 +188,17 @@ class _Slave:
         self.do_step_calls = 0
         self.failed_fatally = False  # after fmi2Fatal no other call is allowed, not even fmi2FreeInstance
         self.log = log
-        self.slave = FMU2Slave(guid=self.description.guid, unzipDirectory=extract(str(path)),
-                               modelIdentifier=self.description.coSimulation.modelIdentifier,
-                               instanceName=spec.name)
-        self.slave.instantiate(loggingOn=True, callbacks=log.callbacks)
+        self.unzip_dir = extract(str(path))  # removed again when the master is done with the instance
+        try:
+            self.slave = FMU2Slave(guid=self.description.guid, unzipDirectory=self.unzip_dir,
+                                   modelIdentifier=self.description.coSimulation.modelIdentifier,
+                                   instanceName=spec.name)
+            self.slave.instantiate(loggingOn=True, callbacks=log.callbacks)
+        except Exception as error:  # noqa: BLE001 - a missing binary, a refused instantiation, ...
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+            told = " | ".join(str(m) for m in log.problems(spec.name))
+            raise MasterError(f"instance {spec.name!r}: cannot load {str(path)!r}: {error}"
+                              + (f"; FMU log: {told}" if told else "")) from error
         self.fmu_seconds = 0.0  # time spent inside FMU calls (through FMPy), when profiling
         self.fmu_calls = 0
         if profile:
@@ -420,12 +433,13 @@ class Master:
                 if self.profile:
                     self.stats.fmu_seconds[slave.name] = slave.fmu_seconds
                     self.stats.fmu_calls[slave.name] = slave.fmu_calls
-                if slave.failed_fatally:
-                    continue
-                try:
-                    release(slave.slave)
-                except Exception:  # noqa: BLE001 - an instance that failed may refuse to terminate
-                    pass
+                if not slave.failed_fatally:
+                    try:
+                        release(slave.slave)
+                    except Exception:  # noqa: BLE001 - an instance that failed may refuse to terminate
+                        pass
+                # the library stays loaded (see release); on Linux its files can go
+                shutil.rmtree(slave.unzip_dir, ignore_errors=True)
         return self._result(complete=True)
 
     def _run(self, start: float, stop: float) -> None:
