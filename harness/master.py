@@ -417,7 +417,6 @@ class Master:
         try:
             self._load()
             self.stats = Statistics({name: 0 for name in self.slaves})
-            self.columns = [f"{s.name}.{v.name}" for s in self.slaves.values() for v in s.outputs]
             self._initialize(start_time, stop_time)
             self.parameters = self._parameter_values()
             for slave in self.slaves.values():
@@ -558,18 +557,21 @@ class Master:
         try:
             return action(slave)
         except FMICallException as error:
-            slave.failed_fatally = getattr(error, "status", None) == 4
-            told = [str(m) for m in self.log.problems(slave.name)]
-            detail = ("; FMU log: " + " | ".join(told)) if told else " (the FMU logged no message)"
-            raise MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {error}{detail}") \
-                from None
+            raise self._failure(slave, what, error) from None
+
+    def _failure(self, slave: _Slave, what: str, error: FMICallException) -> MasterError:
+        """The error to stop with: the failed call and everything the FMU logged worse than OK."""
+        slave.failed_fatally = getattr(error, "status", None) == 4
+        told = [str(m) for m in self.log.problems(slave.name)]
+        detail = ("; FMU log: " + " | ".join(told)) if told else " (the FMU logged no message)"
+        return MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {error}{detail}")
 
     def _step_all(self, t: float, h: float) -> None:
         for slave in self.slaves.values():
             try:
                 slave.do_step(t, h)
-            except FMICallException:
-                self._call(slave, f"doStep(t={t!r}, h={h!r})", lambda s: s.do_step(t, h))  # to report it
+            except FMICallException as error:
+                raise self._failure(slave, f"doStep(t={t!r}, h={h!r})", error) from None
 
     def _exchange(self) -> None:
         for read, write in self._transfers:
