@@ -131,3 +131,24 @@ def test_bad_parameters_fail_initialization_with_a_message(controller_fmu, start
         runner.finish_initialization()
     messages = [m.message for m in runner.log.problems()]
     assert any(needle in text for text in messages), messages
+
+
+def test_state_save_restore_and_serialization_are_exact(controller_fmu):
+    runner = SlaveRunner(controller_fmu, {"strategy": 3}).finish_initialization()
+    names = ("Q", "phase", "next_event_time", "t_contact")
+    try:
+        runner.step_to(0.02)
+        saved = runner.slave.getFMUstate()
+        runner.set("Fc", 2.0)
+        runner.step_to(0.3)
+        first = [runner.get(n) for n in names]
+        for restore in (saved, runner.slave.deSerializeFMUstate(runner.slave.serializeFMUstate(saved))):
+            runner.slave.setFMUstate(restore)
+            runner.time = 0.02
+            assert runner.get("phase") == 0  # the input Fc was restored too
+            runner.set("Fc", 2.0)
+            runner.step_to(0.3)
+            assert [runner.get(n) for n in names] == first
+        runner.slave.freeFMUstate(saved)
+    finally:
+        runner.close()
