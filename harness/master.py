@@ -12,12 +12,13 @@ step.  That delay is what event location removes: the step is cut at the event, 
 communication point that lies on the event.
 
 Events.  Before a step it is shortened to the earliest announced time event (an output holding the absolute
-time of its FMU's next scheduled event).  After a step every indicator is compared with its value at the
-step's start; if one has crossed, every instance is rolled back (fmi2GetFMUstate before the step,
-fmi2SetFMUstate to retry) and the earliest crossing is located on the step size to ``tolerance``
-(``events.locate``).  The master then steps onto the event, exchanges the outputs and goes on.  An instance
-that cannot get and set its state leaves events to be detected at communication points only (a warning
-names it).  ``fixed_step=True`` does no cutting and no location, like the masters this one is compared with.
+time of its FMU's next scheduled event).  After a step and the exchange (so that outputs are consistent
+with the inputs) every indicator is compared with its value at the step's start; if one has crossed,
+every instance is rolled back (fmi2GetFMUstate before the step, fmi2SetFMUstate to retry) and the earliest
+crossing is located on the step size to ``tolerance`` (``events.locate``).  The master then steps onto the
+event, exchanges the outputs and goes on.  An instance that cannot get and set its state leaves events to
+be detected at communication points only (a warning names it).  ``fixed_step=True`` does no cutting and
+no location, like the masters this one is compared with.
 """
 
 from __future__ import annotations
