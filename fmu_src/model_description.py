@@ -33,6 +33,18 @@ _SCHEMA_ORDER = ["ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefini
                  "DefaultExperiment", "VendorAnnotations", "ModelVariables", "ModelStructure"]
 
 
+def documented(*tables: dict[str, tuple]) -> tuple[dict[str, str], dict[str, str]]:
+    """``(units, descriptions)`` from a slave's tables ``{name: (..., unit or None, description)}``."""
+    units, descriptions = {}, {}
+    for table in tables:
+        for name, entry in table.items():
+            unit, text = entry[-2:]
+            if unit:
+                units[name] = unit
+            descriptions[name] = text
+    return units, descriptions
+
+
 def complete(
     root: Element,
     units: dict[str, str],

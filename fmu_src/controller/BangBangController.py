@@ -138,15 +138,12 @@ class BangBangController(Fmi2Slave):
         self._time, self.Fc, self._latched_contact = saved["time"], saved["Fc"], saved["latched_contact"]
 
     def to_xml(self, model_options=None):
-        from model_description import complete  # build time only: build_fmu.py puts fmu_src/ on sys.path
+        from model_description import complete, documented  # build time only: build_fmu.py puts fmu_src/ on sys.path
 
-        units = {name: unit for name, (_d, unit, _t) in PARAMETERS.items()}
-        units.update({name: unit for name, (unit, _t) in {**CALCULATED, **OUTPUTS}.items() if unit})
-        units["Fc"] = "N"
-        descriptions = {name: text for name, (_d, _u, text) in PARAMETERS.items()}
-        descriptions.update({name: text for name, (_u, text) in {**CALCULATED, **OUTPUTS}.items()})
-        descriptions["Fc"] = "measured contact force"
-        descriptions["strategy"] = "0: constant Fd from the start; 1-4: the paper's schedules with that many steps"
+        units, descriptions = documented(PARAMETERS, CALCULATED, OUTPUTS, {
+            "Fc": ("N", "measured contact force"),
+            "strategy": (None, "0: constant Fd from the start; 1-4: the paper's schedules with that many steps"),
+        })
         design_inputs = ["strategy", *PARAMETERS]
         initial = {name: design_inputs for name in CALCULATED}
         initial.update({name: [*design_inputs, "Fc"] for name in OUTPUTS})

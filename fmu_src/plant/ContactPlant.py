@@ -136,14 +136,9 @@ class ContactPlant(Fmi2Slave):
         self._state = None if values is None else PlantState(*values)
 
     def to_xml(self, model_options=None):
-        from model_description import complete  # build time only: build_fmu.py puts fmu_src/ on sys.path
+        from model_description import complete, documented  # build time only: build_fmu.py puts fmu_src/ on sys.path
 
-        units = {name: unit for name, (_d, unit, _t) in PARAMETERS.items()}
-        units.update({name: unit for name, (unit, _t) in OUTPUTS.items() if unit})
-        units["Q"] = "N"
-        descriptions = {name: text for name, (_d, _u, text) in PARAMETERS.items()}
-        descriptions.update({name: text for name, (_u, text) in OUTPUTS.items()})
-        descriptions["Q"] = "control force on the block"
+        units, descriptions = documented(PARAMETERS, OUTPUTS, {"Q": ("N", "control force on the block")})
         starts = ["m", "k", "c", "delta", "x1_start", "x2_start", "v_start", "force_tolerance", "Q"]
         return complete(super().to_xml(model_options or {}), units, descriptions,
                         initial_dependencies={name: starts for name in OUTPUTS})
