@@ -142,7 +142,8 @@ def wrapper_cost_seconds(samples: int = 20000) -> float:
     return max((time.perf_counter() - start - plain) / samples, 0.0)
 
 
-def measure(name: str, host: Callable[[float], Trace], step: float, repeats: int, budget: float) -> Point:
+def measure(name: str, host: Callable[[float], Trace], step: float, repeats: int, budget: float,
+            wrapper_cost: float) -> Point:
     point = Point(name, step)
     started = time.perf_counter()
     trace = host(step)
@@ -158,17 +159,10 @@ def measure(name: str, host: Callable[[float], Trace], step: float, repeats: int
     point.error_x2, point.contact_time_error, point.second_impact = accuracy(trace)
     point.do_step_calls = trace.do_step_calls
     if trace.fmu_seconds is not None and trace.steps:
-        own = first_run_loop_overhead(trace)
+        own = max(trace.loop_seconds - trace.fmu_seconds - trace.fmu_calls * wrapper_cost, 0.0)
         point.overhead_per_step_us = own / trace.steps * 1e6
         point.overhead_fraction = own / trace.fmu_seconds
     return point
-
-
-def first_run_loop_overhead(trace: Trace) -> float:
-    return max(trace.loop_seconds - trace.fmu_seconds - trace.fmu_calls * _WRAPPER_COST, 0.0)
-
-
-_WRAPPER_COST = 0.0
 
 
 def estimated_seconds(step: float, seconds_per_step: float) -> float:
@@ -176,8 +170,7 @@ def estimated_seconds(step: float, seconds_per_step: float) -> float:
 
 
 def run(quick: bool = False, repeats: int | None = None) -> dict:
-    global _WRAPPER_COST
-    _WRAPPER_COST = wrapper_cost_seconds()
+    wrapper_cost = wrapper_cost_seconds()
     repeats = repeats or (2 if quick else 5)
     grid = GRIDS["quick" if quick else "full"]
     points = []
@@ -189,7 +182,7 @@ def run(quick: bool = False, repeats: int | None = None) -> dict:
                 points.append(Point(name, step, skipped=f"estimated {estimated_seconds(step, seconds_per_step):.0f} s"
                                                         f" per run > {SLOW_POINT_SECONDS:.0f} s"))
                 continue
-            point = measure(name, host, step, repeats, budget=SLOW_POINT_SECONDS)
+            point = measure(name, host, step, repeats, SLOW_POINT_SECONDS, wrapper_cost)
             seconds_per_step = point.wall_seconds / (STOP_TIME / step)
             points.append(point)
             print(describe(point), flush=True)

@@ -237,27 +237,10 @@ class _Slave:
         return self.variables[name]
 
     def get(self, name: str):
-        v = self.variable(name)
-        vr = [v.valueReference]
-        if v.type == "Real":
-            return self.slave.getReal(vr)[0]
-        if v.type in ("Integer", "Enumeration"):
-            return self.slave.getInteger(vr)[0]
-        if v.type == "Boolean":
-            return bool(self.slave.getBoolean(vr)[0])
-        raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
+        return self.reader(name)()
 
     def set(self, name: str, value) -> None:
-        v = self.variable(name)
-        vr = [v.valueReference]
-        if v.type == "Real":
-            self.slave.setReal(vr, [float(value)])
-        elif v.type in ("Integer", "Enumeration"):
-            self.slave.setInteger(vr, [int(value)])
-        elif v.type == "Boolean":
-            self.slave.setBoolean(vr, [bool(value)])
-        else:
-            raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
+        self.writer(name)(value)
 
     def _typed_get(self, kind: str):
         if kind == "Real":
@@ -491,7 +474,7 @@ class Master:
                 self._settle_on_new_side(indicator_values, crossing)
             self._record(t)
 
-    def _settle_on_new_side(self, values: dict, crossing: tuple[str, int]) -> None:
+    def _settle_on_new_side(self, values: list[float], crossing: tuple[str, int]) -> None:
         """Right after a located crossing a Real indicator can still sit, by round-off, on its old side; it is
         taken to be on its new side, so that the same crossing is not found again at once.  (Exactly zero is
         a side of its own: a gap clamped at zero in contact.)"""
