@@ -34,6 +34,11 @@ MAX_MODE_CHANGES_PER_STEP = 10_000
 EPSILON = sys.float_info.epsilon
 
 
+def _touching_tolerance(delta: float, x1: float, x2: float) -> float:
+    """How close to zero a gap computed as delta - x1 - x2 is "on the wall" (round-off of that sum)."""
+    return 4.0 * EPSILON * (abs(delta) + abs(x1) + abs(x2))
+
+
 @dataclass(frozen=True)
 class PlantParameters:
     m: float = 1.0
@@ -123,7 +128,7 @@ def initial_state(x1: float, x2: float, v: float, Q: float, params: PlantParamet
         if not math.isfinite(value):
             raise ValueError(f"{name} = {value!r} is not finite; allowed: any finite value")
     start_gap = params.delta - x1 - x2
-    if start_gap < -4.0 * EPSILON * (abs(params.delta) + abs(x1) + abs(x2)):
+    if start_gap < -_touching_tolerance(params.delta, x1, x2):
         raise ValueError(
             f"x1_start + x2_start = {x1 + x2!r} puts the bumper {-start_gap!r} m into the wall at "
             f"delta = {params.delta!r}; allowed: x1_start + x2_start <= delta"
@@ -308,7 +313,7 @@ def contact_closes(state: PlantState, Q: float, params: PlantParameters) -> bool
 
 def _next_contact_onset(state: PlantState, Q: float, t_end: float, params: PlantParameters) -> float | None:
     start_gap = gap(state, params)
-    touching_tolerance = 4.0 * EPSILON * (abs(params.delta) + abs(state.x1) + abs(state.x2))
+    touching_tolerance = _touching_tolerance(params.delta, state.x1, state.x2)
     gap_at, gap_rate = _free_gap_function(state, Q, params, start_gap)
     for lo, hi in _pieces(t_end, _free_gap_extrema(state, Q, params, t_end, gap_rate)):
         gap_lo, gap_hi = gap_at(lo), gap_at(hi)
