@@ -226,3 +226,28 @@ def test_a_touch_at_a_communication_point_is_located_the_same_whatever_the_stepp
             t = (n + 1) * 1e-3 / substeps
         assert state.impacts == 1
     assert abs(located[1][0] - 0.25) < 1e-13 and abs(located[7][0] - 0.25) < 1e-13
+
+
+TINY_DAMPING = 5.600373048705735e-146  # found by Hypothesis 6.173: k/c is finite, the bumper relaxes at once
+
+
+@pytest.mark.parametrize(
+    ("m", "k", "v", "Q", "step"),
+    [(1.5, 769.71875, 0.0, 3.0, 0.0037),  # one step and seven sub-steps disagreed on the contact
+     (1.0, 66.0, 1.0, 1.0, 0.01)],  # chattered: more than 10 000 mode changes in one step
+)
+def test_a_bumper_with_tiny_damping_lifts_off_like_an_elastic_one(m, k, v, Q, step):
+    """At lift-off x2 must be c v / k (Fc = 0) exactly; the contact solution's round-off (~1e-18 m) made the
+    relaxing bumper push itself back into the wall, over and over."""
+    tiny = physics.PlantParameters(m=m, k=k, c=TINY_DAMPING, delta=0.0625, force_tolerance=0.0)
+    elastic = physics.PlantParameters(m=m, k=k, c=0.0, delta=0.0625, force_tolerance=0.0)
+    coarse, changes = run(physics.initial_state(0.0, 0.0, v, Q, tiny), Q, tiny, step, 0.5)
+    fine, _ = run(physics.initial_state(0.0, 0.0, v, Q, tiny), Q, tiny, step / 7, 0.5)
+    limit, limit_changes = run(physics.initial_state(0.0, 0.0, v, Q, elastic), Q, elastic, step, 0.5)
+    assert [kind for _, kind in changes] == [kind for _, kind in limit_changes]
+    assert "lift-off" in [kind for _, kind in changes]
+    for a, b, c in zip(coarse, fine[::7], limit):
+        assert (a.in_contact, a.impacts) == (b.in_contact, b.impacts) == (c.in_contact, c.impacts)
+        for name in ("x1", "x2", "v"):
+            assert getattr(a, name) == pytest.approx(getattr(c, name), abs=1e-12)
+            assert getattr(b, name) == pytest.approx(getattr(c, name), abs=1e-12)

@@ -99,6 +99,15 @@ def relaxation_rate(params: PlantParameters) -> float | None:
     return rate if math.isfinite(rate) else None
 
 
+def lift_off_deflection(v: float, params: PlantParameters) -> float:
+    """x2 at the instant the contact opens, where Fc = -k x2 + c v = 0: ``c v / k`` exactly.
+
+    The contact solution gives x2 there only to its own round-off (about 1e-18 m), which for a bumper that
+    relaxes much faster than that (c/k tiny) is far from ``c v / k``: its relaxation would push it straight
+    back into the wall.  With the exact value the gap opens at zero rate, as it does in the model."""
+    return params.c * v / params.k if relaxation_rate(params) is not None else 0.0
+
+
 def gap(state: PlantState, params: PlantParameters) -> float:
     if state.in_contact:
         return 0.0
@@ -395,7 +404,7 @@ def advance(
         elapsed += t_event
         if state.in_contact:
             state = in_contact(state, Q, t_event, params)
-            x2 = state.x2 if relaxation_rate(params) is not None else 0.0
+            x2 = lift_off_deflection(state.v, params)
             state = replace(state, x1=params.delta - x2, x2=x2, in_contact=False, gap=0.0)
             changes.append(ModeChange(elapsed, "lift-off"))
         else:
