@@ -228,26 +228,39 @@ def test_a_touch_at_a_communication_point_is_located_the_same_whatever_the_stepp
     assert abs(located[1][0] - 0.25) < 1e-13 and abs(located[7][0] - 0.25) < 1e-13
 
 
-TINY_DAMPING = 5.600373048705735e-146  # found by Hypothesis 6.173: k/c is finite, the bumper relaxes at once
-
-
 @pytest.mark.parametrize(
-    ("m", "k", "v", "Q", "step"),
-    [(1.5, 769.71875, 0.0, 3.0, 0.0037),  # one step and seven sub-steps disagreed on the contact
-     (1.0, 66.0, 1.0, 1.0, 0.01)],  # chattered: more than 10 000 mode changes in one step
+    ("m", "k", "c", "delta", "v", "Q", "step"),
+    # found by Hypothesis 6.173: k/c is finite, the bumper relaxes at once
+    [(1.5, 769.71875, 5.600373048705735e-146, 0.0625, 0.0, 3.0, 0.0037),  # step and sub-steps disagreed
+     (1.0, 66.0, 5.600373048705735e-146, 0.0625, 1.0, 1.0, 0.01),  # chattered: > 10 000 mode changes in a step
+     (0.109375, 10.0, 1.4347524454790185e-199, 0.01171875, 0.0, 2.0, 0.1)],  # (k/c)**2 overflowed: no re-contact
 )
-def test_a_bumper_with_tiny_damping_lifts_off_like_an_elastic_one(m, k, v, Q, step):
-    """At lift-off x2 must be c v / k (Fc = 0) exactly; the contact solution's round-off (~1e-18 m) made the
-    relaxing bumper push itself back into the wall, over and over."""
-    tiny = physics.PlantParameters(m=m, k=k, c=TINY_DAMPING, delta=0.0625, force_tolerance=0.0)
-    elastic = physics.PlantParameters(m=m, k=k, c=0.0, delta=0.0625, force_tolerance=0.0)
-    coarse, changes = run(physics.initial_state(0.0, 0.0, v, Q, tiny), Q, tiny, step, 0.5)
-    fine, _ = run(physics.initial_state(0.0, 0.0, v, Q, tiny), Q, tiny, step / 7, 0.5)
-    limit, limit_changes = run(physics.initial_state(0.0, 0.0, v, Q, elastic), Q, elastic, step, 0.5)
+def test_a_bumper_with_tiny_damping_behaves_like_an_elastic_one(m, k, c, delta, v, Q, step):
+    """At lift-off x2 must be c v / k (Fc = 0) exactly: the contact solution's round-off (~1e-18 m) made the
+    relaxing bumper push itself back into the wall, over and over; and the free flight's search for the
+    extrema of the gap must not square k/c."""
+    tiny = physics.PlantParameters(m=m, k=k, c=c, delta=delta, force_tolerance=0.0)
+    elastic = physics.PlantParameters(m=m, k=k, c=0.0, delta=delta, force_tolerance=0.0)
+    coarse, changes = run(physics.initial_state(0.0, 0.0, v, Q, tiny), Q, tiny, step, 1.0)
+    fine, _ = run(physics.initial_state(0.0, 0.0, v, Q, tiny), Q, tiny, step / 7, 1.0)
+    limit, limit_changes = run(physics.initial_state(0.0, 0.0, v, Q, elastic), Q, elastic, step, 1.0)
+    for state in coarse + fine:
+        assert physics.gap(state, tiny) >= -1e-15
     assert [kind for _, kind in changes] == [kind for _, kind in limit_changes]
     assert "lift-off" in [kind for _, kind in changes]
-    for a, b, c in zip(coarse, fine[::7], limit):
-        assert (a.in_contact, a.impacts) == (b.in_contact, b.impacts) == (c.in_contact, c.impacts)
+    for a, b, e in zip(coarse, fine[::7], limit):
+        assert (a.in_contact, a.impacts) == (b.in_contact, b.impacts) == (e.in_contact, e.impacts)
         for name in ("x1", "x2", "v"):
-            assert getattr(a, name) == pytest.approx(getattr(c, name), abs=1e-12)
-            assert getattr(b, name) == pytest.approx(getattr(c, name), abs=1e-12)
+            assert getattr(a, name) == pytest.approx(getattr(e, name), abs=1e-12)
+            assert getattr(b, name) == pytest.approx(getattr(e, name), abs=1e-12)
+
+
+@pytest.mark.parametrize("c", [0.0, 2.0])
+def test_a_bumper_resting_on_the_wall_with_no_force_is_not_in_contact(c):
+    """Fc = 0 and not rising: the contact does not close (a test of contact_closes' strict force rate)."""
+    params = physics.PlantParameters(c=c, delta=0.1)
+    state = physics.initial_state(0.1, 0.0, 0.0, 0.0, params)
+    assert (state.in_contact, state.impacts) == (False, 0)
+    later, changes = physics.advance(state, 0.0, 0.5, params)
+    assert (later.in_contact, later.impacts, changes) == (False, 0, [])
+    assert physics.contact_force(later, params) == 0.0

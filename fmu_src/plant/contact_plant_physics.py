@@ -282,10 +282,12 @@ def _free_gap_extrema(state: PlantState, Q: float, params: PlantParameters, t_en
     two zeros, one on each side of the (analytic) zero of gap''."""
     a = Q / params.m
     rate = relaxation_rate(params)
-    if rate is None or state.x2 == 0.0:
+    relaxation_speed = rate * state.x2 if rate is not None else 0.0  # -dx2/dt at t = 0
+    if relaxation_speed == 0.0:
         return [t for t in ([-state.v / a] if a != 0.0 else []) if 0.0 < t < t_end]
     splits = [0.0]
-    curvature_zero_factor = -a / (rate * rate * state.x2)  # exp(-rate t) at the zero of gap''
+    # exp(-rate t) at the zero of gap'', written so that rate**2 cannot overflow (tiny c: rate ~ 1e200)
+    curvature_zero_factor = -(a / rate) / relaxation_speed
     if 0.0 < curvature_zero_factor < 1.0:
         t_flex = -math.log(curvature_zero_factor) / rate
         if t_flex < t_end:
