@@ -25,8 +25,8 @@ def approach_and_touch_system(
     ``start_values`` uses ``instance.variable`` names.  Unless it sets ``plant.v_start``, the plant starts
     with the controller's calculated ``v_approach`` (read after the controller's initialization).
     Contact onsets and lift-offs are state events (``plant.gap`` falling and rising, and ``plant.impacts``,
-    a counter, so that several onsets in one step are all found); with a positive
-    ``controller.contact_threshold`` also the crossing of that threshold by ``plant.Fc``.  The controller's
+    a counter, so that several onsets in one step are all found), and the rise of ``plant.Fc`` through
+    ``controller.contact_threshold`` (default 0), where the controller sees the contact.  The controller's
     switches are time events.
     """
     values = {**DEFAULT_START_VALUES, "controller.strategy": strategy, **(start_values or {})}
@@ -38,10 +38,12 @@ def approach_and_touch_system(
         per_instance[instance][variable] = value
     bindings = [] if "v_start" in per_instance["plant"] else [
         ParameterBinding("controller.v_approach", "plant.v_start")]
-    indicators = [EventIndicator("plant.gap"), EventIndicator("plant.impacts")]
+    # The controller detects contact where Fc first exceeds its threshold: that crossing is an event of its
+    # own.  It coincides with the onset when the impact force c v is above the threshold; it comes after the
+    # onset when Fc rises from the threshold continuously (an elastic bumper, c = 0, or a positive threshold).
     threshold = per_instance["controller"].get("contact_threshold", 0.0)
-    if threshold > 0:
-        indicators.append(EventIndicator("plant.Fc", direction=+1, level=threshold))
+    indicators = [EventIndicator("plant.gap"), EventIndicator("plant.impacts"),
+                  EventIndicator("plant.Fc", direction=+1, level=threshold)]
     return System(
         instances=[Instance("plant", plant_fmu, per_instance["plant"]),
                    Instance("controller", controller_fmu, per_instance["controller"])],

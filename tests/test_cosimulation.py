@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -85,3 +87,37 @@ def test_event_location_costs_few_fmu_calls(built_fmus):
     assert calls["plant"] == calls["controller"]
     assert calls["plant"] < 100 + 3 + 40  # grid steps + switches + the location trials of one contact
     assert result.statistics.rollbacks == 1
+
+
+@pytest.mark.parametrize("step", [1e-2, 0.2, 1.0])
+@pytest.mark.parametrize("strategy", [1, 2])
+def test_an_elastic_bumper_touching_on_a_grid_point_is_seen_at_the_onset(built_fmus, strategy, step):
+    """c = 0: the force at the onset is 0 and rises continuously, so the controller's threshold (0) is crossed
+    only after the onset.  With the onset exactly on a communication point it used to be seen one whole step
+    late (strategy 1 at h = 0.2: five impacts)."""
+    elastic = {**PAPER, "c": 0.0}
+    v_a = design(strategy, **elastic).v_approach
+    t_onset = 1.0 if step == 1.0 else 0.2
+    start_values = {"plant.c": 0.0, "controller.c": 0.0, "plant.delta": v_a * t_onset}
+    system = approach_and_touch_system(strategy, start_values, built_fmus["ContactPlant"],
+                                       built_fmus["BangBangController"])
+    result = Master(system, step=step).simulate(0.0, 3.0)
+    values = result.values
+    onsets = [e.time for e in result.statistics.events if e.kind == "state" and e.indicator == "plant.gap"]
+    assert onsets == [pytest.approx(t_onset, abs=1e-12)]
+    assert values["plant.impacts"][-1] == 1
+    assert values["controller.t_contact"][-1] == pytest.approx(t_onset, abs=1e-9)
+    assert values["plant.Fc"][-1] == pytest.approx(PAPER["Fd"], abs=1e-6)
+
+
+def test_the_result_does_not_depend_on_the_order_the_connections_are_listed_in(built_fmus):
+    """The exchange follows direct feedthrough, not the order of the list: Fc reaches the controller before
+    its Q is read, whichever connection is written first."""
+    system = approach_and_touch_system(4, None, built_fmus["ContactPlant"], built_fmus["BangBangController"])
+    listed = Master(system, step=1e-2).simulate(0.0, 1.0).values
+    reversed_system = replace(system, connections=system.connections[::-1])
+    assert [c.source for c in reversed_system.connections] == ["controller.Q", "plant.Fc"]
+    other = Master(reversed_system, step=1e-2).simulate(0.0, 1.0).values
+    assert other.dtype == listed.dtype and len(other) == len(listed)
+    for name in listed.dtype.names:
+        assert np.array_equal(other[name], listed[name]), name
