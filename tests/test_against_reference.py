@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from harness import compare, reference
@@ -64,3 +65,22 @@ def test_the_comparison_rejects_a_one_percent_parameter_error(built_fmus):
     off = Master(system, step=1e-3).simulate(0.0, 1.5)
     comparison = compare_with_reference(off, "fig4")
     assert not comparison.passed and not comparison["Fc"].passed
+
+
+@pytest.mark.parametrize("signal", sorted(SIGNALS))
+def test_the_tube_rejects_twice_its_tolerance_and_accepts_half(signal):
+    """The fig6 reference against itself with one signal shifted: a tube that is wider than it says (or a
+    comparison that skips samples) would let the doubled shift pass."""
+    trace = reference.scenario_trace("fig6")
+    for factor, should_pass in ((2.0, False), (0.5, True)):
+        shifted = trace.copy()
+        shifted[signal] = shifted[signal] + factor * TOLERANCES[signal]
+        result = np.zeros(len(trace), dtype=[("time", float), *[(name, float) for name in SIGNALS.values()]])
+        result["time"] = trace["time"]
+        for ref_name, res_name in SIGNALS.items():
+            result[res_name] = shifted[ref_name]
+        comparison = compare.compare_traces(result, trace, SIGNALS, TOLERANCES, reference_events("fig6"),
+                                            event_margin=reference.scenario_metadata("fig6")["event_margin"])
+        assert comparison[signal].passed is should_pass, (factor, str(comparison))
+        assert comparison[signal].max_deviation == pytest.approx(factor * TOLERANCES[signal], rel=1e-6)
+        assert all(comparison[other].passed for other in SIGNALS if other != signal)

@@ -13,6 +13,7 @@ from fmpy.validation import validate_fmu
 from fmu_runner import SlaveRunner
 
 from harness.design import design
+from harness.fmu_sources import model_module
 
 PAPER = {"m": 1.0, "k": 100.0, "c": 2.0, "Fd": 5.0, "Qm": 10.0}
 LEVELS = {1: [0.0, 5.0], 2: [-10.0, 5.0], 3: [-10.0, 10.0, 5.0], 4: [-10.0, 10.0, -10.0, 5.0]}
@@ -152,3 +153,23 @@ def test_state_save_restore_and_serialization_are_exact(controller_fmu):
         runner.slave.freeFMUstate(saved)
     finally:
         runner.close()
+
+
+@pytest.mark.parametrize("ulps_below", [1, 2, 4])
+def test_a_switch_reached_a_few_ulps_early_applies(ulps_below):
+    """A host that steps onto t_contact + t_i by adding step sizes lands a few ulps short of it; the switch
+    must apply there (a master that lands on it exactly cannot tell)."""
+    schedule_module = model_module("bangbang_schedule")
+    planned = design(4, **PAPER)
+    schedule = schedule_module.Schedule(tuple(planned.levels), tuple(planned.switch_times))
+    t_contact = 0.028244624523
+    for phase, switch in enumerate(planned.switch_times, start=2):
+        at = t_contact + switch
+        early = at
+        for _ in range(ulps_below):
+            early = np.nextafter(early, -math.inf)
+        assert early < at
+        output = schedule_module.control_output(schedule, t_contact, float(early))
+        assert (output.phase, output.Q) == (phase, planned.levels[phase - 1])
+        before = schedule_module.control_output(schedule, t_contact, at - 1e-9)
+        assert before.phase == phase - 1

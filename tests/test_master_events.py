@@ -209,3 +209,26 @@ def test_time_events_on_grid_points_are_recorded_too(test_fmus):
     for k, t in enumerate(times):
         rows = np.flatnonzero(result["time"] == t)
         assert list(result["stairs.level"][rows]) == [k, k + 1]
+
+
+@pytest.mark.parametrize(
+    ("name", "cap"),
+    # measured: 12, 12, 9, 9 trials; without the Illinois halving 17, 15, 12, 21
+    [("convex rising", 13), ("convex falling", 13), ("concave rising", 10), ("concave falling", 10)],
+)
+def test_locate_needs_few_trials_on_curved_signals(name, cap):
+    signal = {
+        "convex rising": lambda s: math.exp(3 * s) - 5.0,
+        "convex falling": lambda s: math.exp(-3 * s) - 0.3,
+        "concave rising": lambda s: 0.6 - (1 - s) ** 2,
+        "concave falling": lambda s: 0.8 - s * s - 0.5 * s,
+    }[name]
+    start = signal(0.0)
+
+    def event_at(s):
+        value = signal(s)
+        return (value > 0) if start < 0 else (value < 0), value
+
+    lo, hi, trials = events.locate(event_at, 0.0, start, 1.0, signal(1.0), 1e-10)
+    assert hi - lo <= 1e-10 and signal(lo) * signal(hi) <= 0
+    assert trials <= cap
