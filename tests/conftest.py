@@ -8,9 +8,14 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
-# One fixed profile everywhere (CI and developers alike): reproducible examples, no timing deadline.
+# One fixed profile everywhere (CI and developers alike): reproducible examples, no timing deadline.  Which
+# examples a derandomized run draws depends on the Hypothesis version, which pyproject.toml therefore pins.
 settings.register_profile("fixed", max_examples=200, deadline=None, derandomize=True, database=None,
                           suppress_health_check=[HealthCheck.too_slow])
+# The deep run before a release: `pytest tests/test_properties_plant.py --hypothesis-profile=deep
+# --hypothesis-seed=N` for several N (see the README's Reliability section).
+settings.register_profile("deep", max_examples=10_000, deadline=None, derandomize=False, database=None,
+                          suppress_health_check=list(HealthCheck))
 settings.load_profile("fixed")
 
 ROOT = Path(__file__).resolve().parent.parent

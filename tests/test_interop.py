@@ -20,6 +20,7 @@ run inside the host's process, with this venv's numpy and scipy.
 
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import os
@@ -57,6 +58,27 @@ COLUMNS = ("time", "plant.x1", "plant.x2", "plant.v", "plant.Fc", "plant.Q", "pl
 STEPS = round(STOP / STEP)
 DTYPE = np.dtype([(name, np.int64 if name == "plant.impacts" else np.float64) for name in COLUMNS])
 needs_libcosimpy = pytest.mark.skipif(sys.version_info < (3, 11), reason="libcosimpy needs Python >= 3.11")
+TBB_RUNTIME = "libtbb.so.12"  # ecospy's native library and program link Intel TBB's runtime
+
+
+def ecos_missing() -> str | None:
+    """Why ecos cannot run on this machine, or None."""
+    try:
+        ctypes.CDLL(TBB_RUNTIME)
+    except OSError:
+        return f"ecos needs {TBB_RUNTIME}: install Debian's libtbb12 (apt-get install libtbb12)"
+    return None
+
+
+def require_ecos() -> None:
+    """Skip where ecos cannot run, naming what to install; in CI (``CI`` set) fail instead, so that CI can
+    never pass by skipping."""
+    reason = ecos_missing()
+    if reason is None:
+        return
+    if os.environ.get("CI"):
+        pytest.fail(f"{reason} (CI is set: a missing system library is a failure, not a skip)")
+    pytest.skip(reason)
 
 
 # --- the hosts: each function runs in a fresh process (python tests/test_interop.py HOST OUT ARGS) --------
@@ -441,6 +463,7 @@ def test_libcosim_loads_the_shipped_ssp_without_extra_arguments(runs, capsys, tm
 
 
 def test_ecos_runs_the_ssp(runs, capsys):
+    require_ecos()
     run = runs("ecos-ssp", 2)
     result = outcome("ecos (ecospy, SSP)", 2, run.trace)
     show(capsys, f"{result.report()}\n  ({run.seconds:.1f} s)")
@@ -448,6 +471,7 @@ def test_ecos_runs_the_ssp(runs, capsys):
 
 
 def test_ecos_runs_the_shipped_ssp(runs, capsys):
+    require_ecos()
     run = runs("ecos-ssp", 4)
     result = outcome("ecos (dist/ApproachAndTouch.ssp)", 4, run.trace)
     show(capsys, result.report())
@@ -470,6 +494,7 @@ def test_the_native_ecos_program_needs_libpython_preloaded(strategy_2_ssp, tmp_p
     the FMUs are unloaded, PythonFMU finalizes the interpreter it started, which with numpy and scipy
     imported dies with SIGSEGV (a PythonFMU FMU without them exits cleanly): the exit status is reported,
     the results are what is asserted."""
+    require_ecos()
     import ecospy
 
     program = tmp_path / "ecos"
@@ -532,6 +557,7 @@ def test_the_projects_master_reads_the_ssp_fixed_step_and_event_location(strateg
 def test_the_fixed_step_hosts_compute_the_same_trajectory(runs, strategy):
     """FMPy, libcosim and ecos all run the same algorithm here (fixed step, Jacobi exchange): their traces
     agree with each other, so the deviation from the reference is the algorithm's, not a tool's."""
+    require_ecos()
     hosts = [host for host in HOSTS if sys.version_info >= (3, 11) or not host.startswith("libcosim")]
     traces = {host: runs(host, strategy).trace for host in hosts}
     first = traces["fmpy-ssp"]
@@ -541,6 +567,18 @@ def test_the_fixed_step_hosts_compute_the_same_trajectory(runs, strategy):
         for name in ("plant.x1", "plant.x2", "plant.v", "plant.Fc", "plant.Q"):
             assert np.max(np.abs(trace[name] - first[name])) <= 1e-9, f"{host}: {name}"
         assert np.array_equal(trace["plant.impacts"], first["plant.impacts"]), host
+
+
+@pytest.mark.parametrize("ci", [None, "true"])
+def test_a_missing_system_library_skips_with_what_to_install_but_fails_in_ci(monkeypatch, ci):
+    monkeypatch.setattr(sys.modules[__name__], "TBB_RUNTIME", "libtbb-not-here.so.12")
+    if ci is None:
+        monkeypatch.delenv("CI", raising=False)
+    else:
+        monkeypatch.setenv("CI", ci)
+    outcome_type = pytest.fail.Exception if ci else pytest.skip.Exception
+    with pytest.raises(outcome_type, match="apt-get install libtbb12"):
+        require_ecos()
 
 
 def _main(argv: list[str]) -> None:
@@ -557,3 +595,4 @@ def _main(argv: list[str]) -> None:
 
 if __name__ == "__main__":
     _main(sys.argv[1:])
+
