@@ -264,3 +264,21 @@ def test_a_bumper_resting_on_the_wall_with_no_force_is_not_in_contact(c):
     later, changes = physics.advance(state, 0.0, 0.5, params)
     assert (later.in_contact, later.impacts, changes) == (False, 0, [])
     assert physics.contact_force(later, params) == 0.0
+
+
+@pytest.mark.parametrize("c", [1e-300, 1e-200, 1e-100, 1e-20, 1e-12, 1e-9, 1e-6])
+@pytest.mark.parametrize(("Q", "v"), [(5.0, 0.0), (0.0, 1.0), (-2.0, 3.0)])
+def test_small_damping_converges_to_the_elastic_limit(c, Q, v):
+    """The trajectory is continuous in c down to 0: off the c = 0 one by at most a few times c (measured:
+    2.0 c for the Fig. 2 case), with the same impacts; below ~1e-13 identical to round-off."""
+    def trajectory(damping):
+        params = physics.PlantParameters(c=damping, delta=0.2, force_tolerance=0.0)
+        return run(physics.initial_state(0.0, 0.0, v, Q, params), Q, params, 0.01, 2.0)
+
+    (damped, damped_changes), (elastic, elastic_changes) = trajectory(c), trajectory(0.0)
+    assert [kind for _, kind in damped_changes] == [kind for _, kind in elastic_changes]
+    assert [t for t, _ in damped_changes] == pytest.approx([t for t, _ in elastic_changes], abs=1e-12 + 10 * c)
+    for a, b in zip(damped, elastic):
+        assert (a.in_contact, a.impacts) == (b.in_contact, b.impacts)
+        for name in ("x1", "x2", "v"):
+            assert abs(getattr(a, name) - getattr(b, name)) <= 1e-13 + 10 * c
