@@ -1,0 +1,120 @@
+"""Small FMI 2.0 Co-Simulation FMUs written in C (``tests/cfmus/``), built with the system compiler against the
+FMI 2 headers that FMPy ships: FMUs that are not PythonFMU ones, for the master's tests."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sysconfig
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import fmpy
+
+SOURCES = Path(__file__).resolve().parent / "cfmus"
+HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+@dataclass(frozen=True)
+class Var:
+    name: str
+    type: str  # Real, Integer, Enumeration, Boolean, String
+    causality: str  # parameter, input, output
+    vr: int
+    start: object = None
+    depends_on: tuple[str, ...] = ()  # outputs: the inputs they depend on directly
+
+
+MODELS: dict[str, list[Var]] = {
+    "BouncingBall": [Var("h", "Real", "output", 0), Var("v", "Real", "output", 1),
+                     Var("g", "Real", "parameter", 2, 9.81), Var("e", "Real", "parameter", 3, 0.7),
+                     Var("bounces", "Integer", "output", 0)],
+    "Counter": [Var("count", "Integer", "output", 0), Var("limit", "Integer", "parameter", 1, 5)],
+    "Gain": [Var("u", "Real", "input", 0, 0.0), Var("y", "Real", "output", 1, depends_on=("u",)),
+             Var("k", "Real", "parameter", 2, 2.0)],
+    "Ramp": [Var("y", "Real", "output", 0)],
+    "AllTypes": [Var("r_in", "Real", "input", 0, 0.0), Var("r_out", "Real", "output", 1),
+                 Var("i_in", "Integer", "input", 0, 0), Var("i_out", "Integer", "output", 1),
+                 Var("e_in", "Enumeration", "input", 2, 1), Var("e_out", "Enumeration", "output", 3),
+                 Var("b_in", "Boolean", "input", 0, False), Var("b_out", "Boolean", "output", 1),
+                 Var("s_in", "String", "input", 0, "start"), Var("s_out", "String", "output", 1)],
+}
+
+
+def _start(var: Var) -> str:
+    if var.start is None:
+        return ""
+    if var.type == "Boolean":
+        text = "true" if var.start else "false"
+    else:
+        text = str(var.start)
+    return f" start={quoteattr(text)}"
+
+
+def model_description(name: str, can_roll_back: bool) -> str:
+    variables = MODELS[name]
+    index = {var.name: position for position, var in enumerate(variables, start=1)}
+    scalars = []
+    for var in variables:
+        variability = "fixed" if var.causality == "parameter" else ("discrete" if var.type != "Real" else
+                                                                    "continuous")
+        initial = ' initial="exact"' if var.causality == "parameter" else ""
+        declared = ' declaredType="Mode"' if var.type == "Enumeration" else ""
+        scalars.append(f'    <ScalarVariable name="{var.name}" valueReference="{var.vr}" causality="{var.causality}" '
+                       f'variability="{variability}"{initial}>\n      <{var.type}{declared}{_start(var)}/>\n'
+                       "    </ScalarVariable>")
+    initial_unknowns = "\n".join(f'      <Unknown index="{index[var.name]}"/>'
+                                 for var in variables if var.causality == "output")
+    outputs = "\n".join(
+        f'      <Unknown index="{index[var.name]}" dependencies="{" ".join(str(index[d]) for d in var.depends_on)}"/>'
+        for var in variables if var.causality == "output")
+    types = ('  <TypeDefinitions>\n    <SimpleType name="Mode">\n      <Enumeration>\n'
+             '        <Item name="off" value="1"/>\n        <Item name="on" value="2"/>\n'
+             '      </Enumeration>\n    </SimpleType>\n  </TypeDefinitions>\n')
+    flag = "true" if can_roll_back else "false"
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{{{uuid.uuid5(uuid.NAMESPACE_URL, name)}}}" '
+        'generationTool="tests/c_fmus.py" variableNamingConvention="flat">\n'
+        f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" '
+        f'canGetAndSetFMUstate="{flag}" canSerializeFMUstate="{flag}"/>\n'
+        + (types if any(var.type == "Enumeration" for var in variables) else "")
+        + "  <ModelVariables>\n" + "\n".join(scalars) + "\n  </ModelVariables>\n"
+        "  <ModelStructure>\n    <Outputs>\n" + outputs + "\n    </Outputs>\n"
+        "    <InitialUnknowns>\n" + initial_unknowns + "\n    </InitialUnknowns>\n  </ModelStructure>\n"
+        "</fmiModelDescription>\n"
+    )
+
+
+def platform_folder() -> str:
+    machine = sysconfig.get_platform()
+    if machine.startswith("linux") and machine.endswith("x86_64"):
+        return "linux64"
+    raise RuntimeError(f"the C test FMUs are built for x86_64 Linux only, not {machine}")
+
+
+def compiler() -> str | None:
+    return shutil.which("cc") or shutil.which("gcc")
+
+
+def build(name: str, dest: Path, can_roll_back: bool = True) -> Path:
+    """Compile ``tests/cfmus/<name>.c`` and package it as ``dest/<name>.fmu`` (or ``<name>NoRollback.fmu``)."""
+    cc = compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler (cc or gcc) on PATH: install gcc to build the C test FMUs")
+    folder = dest / f"{name}{'' if can_roll_back else 'NoRollback'}"
+    binaries = folder / "binaries" / platform_folder()
+    binaries.mkdir(parents=True, exist_ok=True)
+    library = binaries / f"{name}.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Werror", f"-I{HEADERS}", f"-I{SOURCES}",
+                    f"-DCAN_ROLL_BACK={int(can_roll_back)}", "-o", str(library), str(SOURCES / f"{name}.c"), "-lm"],
+                   check=True, capture_output=True, text=True)
+    (folder / "modelDescription.xml").write_text(model_description(name, can_roll_back))
+    fmu = dest / f"{folder.name}.fmu"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
+        archive.write(folder / "modelDescription.xml", "modelDescription.xml")
+        archive.write(library, f"binaries/{platform_folder()}/{name}.so")
+    return fmu
