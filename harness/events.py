@@ -119,13 +119,22 @@ def locate(
     f_hi: float | None,
     tolerance: float,
     max_iterations: int = 200,
+    guess: float | None = None,
 ) -> tuple[float, float, int]:
     """Shrink ``[lo, hi]`` around the earliest event until ``hi - lo <= tolerance``.
 
     ``event_at(s)`` says whether an event has happened within a step of size ``s`` and gives the indicator's
-    value there (``None`` if it has none).  Returns ``(lo, hi, evaluations)``."""
+    value there (``None`` if it has none).  ``guess``, where the event is thought to be (an instant an FMU
+    located itself), is tried first: just after it, then just before it, which closes the bracket in two
+    trials when it is right and costs at most two when it is not.  Returns ``(lo, hi, evaluations)``."""
     bracket = Bracket(lo, f_lo, hi, f_hi)
     evaluations = 0
+    if guess is not None and math.isfinite(guess):
+        for trial in (guess + 0.05 * tolerance, guess - 0.45 * tolerance):
+            if bracket.lo < trial < bracket.hi:
+                happened, value = event_at(trial)
+                evaluations += 1
+                bracket.update(trial, happened, value)
     while bracket.hi - bracket.lo > tolerance:
         if evaluations >= max_iterations:
             raise RuntimeError(f"event location did not converge in {max_iterations} trials: "

@@ -91,6 +91,9 @@ class System:
     indicators: list[EventIndicator] = field(default_factory=list)
     time_events: list[str] = field(default_factory=list)  # outputs holding an absolute next-event time
     bindings: list[ParameterBinding] = field(default_factory=list)
+    # outputs holding the absolute time of the first event the FMU located inside its last step (anything
+    # outside the step: none); tried first, and verified, when a crossing is located
+    event_hints: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -322,6 +325,8 @@ class Master:
         ]
         self._time_reads = [(f"{slave.name}.{variable}", slave.reader(variable))
                             for slave, variable in self.time_sources]
+        self._hint_reads = [slave.reader(variable) for slave, variable in
+                            (self._ref(name, "output") for name in self.system.event_hints)]
         self.roll_back = not self.fixed_step and bool(self.indicators)
         if self.roll_back:
             blind = [s.name for s in self.slaves.values() if not s.can_roll_back]
@@ -519,7 +524,9 @@ class Master:
             return found is not None, tracked_value()
 
         start_value = values_at_start[index] if is_real else None
-        lo, hi, _ = events.locate(event_at, 0.0, start_value, size, tracked_value(), self.tolerance)
+        hints = [when - t for read in self._hint_reads if 0.0 < (when := read()) - t <= size]
+        lo, hi, _ = events.locate(event_at, 0.0, start_value, size, tracked_value(), self.tolerance,
+                                  guess=min(hints, default=None))
         # The left limit (the state at lo), recorded with the event's time; then the very step that was seen
         # to cross (repeating it from the saved states gives the same result bit for bit).
         self._restore_states(saved)

@@ -26,8 +26,9 @@ def approach_and_touch_system(
     with the controller's calculated ``v_approach`` (read after the controller's initialization).
     Contact onsets and lift-offs are state events (``plant.gap`` falling and rising, and ``plant.impacts``,
     a counter, so that several onsets in one step are all found), and the rise of ``plant.Fc`` through
-    ``controller.contact_threshold`` (default 0), where the controller sees the contact.  The controller's
-    switches are time events.
+    ``controller.contact_threshold`` (default 0), where the controller sees the contact; the plant's
+    ``event_time`` (the onset or lift-off it located inside its step) is the first guess of their location.
+    The controller's switches are time events.
     """
     values = {**DEFAULT_START_VALUES, "controller.strategy": strategy, **(start_values or {})}
     per_instance: dict[str, dict[str, float]] = {"plant": {}, "controller": {}}
@@ -50,5 +51,6 @@ def approach_and_touch_system(
         connections=[Connection("plant.Fc", "controller.Fc"), Connection("controller.Q", "plant.Q")],
         indicators=indicators,
         time_events=["controller.next_event_time"],
+        event_hints=["plant.event_time"],
         bindings=bindings,
     )

@@ -176,7 +176,7 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
             raise SspError(f"connection {connection.source} -> {connection.target} joins different types")
         etree.SubElement(connections, _q(SSD, "Connection"), startElement=start, startConnector=start_name,
                          endElement=end, endConnector=end_name)
-    if system.indicators or system.time_events:
+    if system.indicators or system.time_events or system.event_hints:
         annotations = etree.SubElement(system_node, _q(SSD, "Annotations"))
         annotation = etree.SubElement(annotations, _q(SSC, "Annotation"), type=ANNOTATION_TYPE)
         events = etree.SubElement(annotation, _q(MASTER, "Events"))
@@ -188,6 +188,8 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
                 node.set("level", _number(indicator.level))
         for source in system.time_events:
             etree.SubElement(events, _q(MASTER, "TimeEvent"), variable=source)
+        for source in system.event_hints:
+            etree.SubElement(events, _q(MASTER, "EventHint"), variable=source)
     if units:
         units_node = etree.SubElement(root, _q(SSD, "Units"))
         for unit, base in sorted(units.items()):
@@ -432,7 +434,7 @@ def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: b
                                "not supported by this reader")
             connections.append(Connection(f"{node.get('startElement')}.{node.get('startConnector')}",
                                           f"{node.get('endElement')}.{node.get('endConnector')}"))
-        indicators, time_events = [], []
+        indicators, time_events, event_hints = [], [], []
         for annotation in system_node.findall(f"{{{SSD}}}Annotations/{{{SSC}}}Annotation"):
             if annotation.get("type") != ANNOTATION_TYPE:
                 continue
@@ -440,6 +442,7 @@ def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: b
                 indicators.append(EventIndicator(event.get("variable"), int(event.get("direction", "0")),
                                                  float(event.get("level", "0"))))
             time_events += [event.get("variable") for event in annotation.iter(_q(MASTER, "TimeEvent"))]
+            event_hints += [event.get("variable") for event in annotation.iter(_q(MASTER, "EventHint"))]
         experiment = Experiment()
         default = root.find(_q(SSD, "DefaultExperiment"))
         if default is not None:
@@ -448,7 +451,8 @@ def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: b
             experiment = Experiment(float(default.get("startTime", 0.0)),
                                     float(default.get("stopTime", DEFAULT_STOP_TIME)),
                                     float(step.get("baseStepSize")) if step is not None else DEFAULT_STEP)
-    system = System(instances=instances, connections=connections, indicators=indicators, time_events=time_events)
+    system = System(instances=instances, connections=connections, indicators=indicators, time_events=time_events,
+                    event_hints=event_hints)
     return SspSystem(system, experiment, root.get("name"), list(dict.fromkeys(set_names)), folder)
 
 

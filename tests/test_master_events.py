@@ -232,3 +232,24 @@ def test_locate_needs_few_trials_on_curved_signals(name, cap):
     lo, hi, trials = events.locate(event_at, 0.0, start, 1.0, signal(1.0), 1e-10)
     assert hi - lo <= 1e-10 and signal(lo) * signal(hi) <= 0
     assert trials <= cap
+
+
+@pytest.mark.parametrize("guess_error", [0.0, 3e-11, -2e-3, 5e-3])
+def test_locate_tries_a_guess_first_and_verifies_it(guess_error):
+    """An FMU's own event time closes the bracket in two trials when it is right (to within the tolerance);
+    a wrong one costs at most two trials more than none, and the result is right either way."""
+    root = math.acos(0.2) / 3
+
+    def f(s):
+        return math.cos(3 * s) - 0.2
+
+    def event_at(s):
+        return f(s) < 0, f(s)
+
+    lo, hi, trials = events.locate(event_at, 0.0, f(0.0), 1.0, f(1.0), 1e-10, guess=root + guess_error)
+    _, _, unguided = events.locate(event_at, 0.0, f(0.0), 1.0, f(1.0), 1e-10)
+    assert lo <= root <= hi and hi - lo <= 1e-10
+    if abs(guess_error) < 0.05e-10:
+        assert trials == 2
+    else:
+        assert trials <= unguided + 2

@@ -55,6 +55,9 @@ def test_contact_onset_between_two_communication_points_1e9_apart(plant_fmu):
         runner.step_to(t_contact + 1e-9)
         assert runner.get("in_contact") and runner.get("impacts") == 1
         assert runner.get("Fc") == pytest.approx(2.0 * math.sqrt(2 * 5.0 * 0.2), rel=1e-6)  # c * v at impact
+        assert runner.get("event_time") == pytest.approx(t_contact, abs=1e-13)  # located inside that step
+        runner.step_to(t_contact + 1e-3)
+        assert runner.get("event_time") == -math.inf  # none in the last step
     finally:
         runner.close()
 

@@ -81,7 +81,7 @@ def test_twenty_pairs_one_after_another_and_interleaved_agree_with_one(built_fmu
         indicators += [type(e)(renamed(e.variable), e.direction, e.level) for e in base.indicators]
         bindings += [type(b)(renamed(b.source), renamed(b.target)) for b in base.bindings]
     system = System(instances, connections, indicators, [f"controller{i}.next_event_time" for i in range(20)],
-                    bindings)
+                    bindings, [f"plant{i}.event_time" for i in range(20)])
     many = Master(system, step=1e-2).simulate(0.0, 1.0).values
     # the 20 pairs are identical, so they share every event: the interleaved run has the same rows
     assert np.array_equal(many["time"], single["time"])

@@ -37,6 +37,8 @@ OUTPUTS = {  # name: (unit or None, description)
     "impacts": (None, "number of contact onsets so far"),
     "Fc_min": ("N", "smallest contact force since the last contact onset, exact between communication points "
                     "(inf before the first contact)"),
+    "event_time": ("s", "absolute time of the first mode change located inside the last step (-inf: none); "
+                        "a master can try it first when it locates the event"),
 }
 
 
@@ -56,7 +58,8 @@ class ContactPlant(Fmi2Slave):
         self.register_variable(Real("Q", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
         self._state = None  # set by exit_initialization_mode
         self._time = 0.0
-        for name in ("x1", "x2", "v", "gap", "Fc", "Fc_min"):
+        self._event_time = -math.inf
+        for name in ("x1", "x2", "v", "gap", "Fc", "Fc_min", "event_time"):
             self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
                                         getter=lambda name=name: self._output(name)))
         self.register_variable(Boolean("in_contact", causality=Fmi2Causality.output,
@@ -83,6 +86,8 @@ class ContactPlant(Fmi2Slave):
             return contact_force(state, params)
         if name == "Fc_min":
             return state.min_contact_force
+        if name == "event_time":
+            return self._event_time
         return getattr(state, name)
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -119,19 +124,21 @@ class ContactPlant(Fmi2Slave):
             return False
         for change in changes:
             self.log(f"{change.kind} at t = {current_time + change.time!r}", Fmi2Status.ok, "logEvents")
+        self._event_time = current_time + changes[0].time if changes else -math.inf
         self._time = current_time + step_size
         return True
 
     # The whole internal state, as plain values (so the default JSON serialization works too).
     def _get_fmu_state(self):
         s = self._state
-        return {"time": self._time, "Q": self.Q,
+        return {"time": self._time, "Q": self.Q, "event_time": self._event_time,
                 "state": None if s is None else [s.x1, s.x2, s.v, s.in_contact, s.impacts, s.min_contact_force,
                                                  s.gap]}
 
     def _set_fmu_state(self, saved):
         self._time = saved["time"]
         self.Q = saved["Q"]
+        self._event_time = saved["event_time"]
         values = saved["state"]
         self._state = None if values is None else PlantState(*values)
 

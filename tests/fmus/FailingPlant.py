@@ -17,7 +17,7 @@ class FailingPlant(Fmi2Slave):
             self.register_variable(Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed))
         self.register_variable(Real("Q", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
         outputs = {"x1": lambda: self.x1_start + self.v_start * self.time, "x2": lambda: 0.0,
-                   "v": lambda: self.v_start, "Fc": lambda: 0.0, "gap": lambda: 1.0}
+                   "v": lambda: self.v_start, "Fc": lambda: 0.0, "gap": lambda: 1.0, "event_time": lambda: -1.0}
         for name, getter in outputs.items():
             self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.exact, getter=getter))
         self.register_variable(Boolean("in_contact", causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
