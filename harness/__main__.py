@@ -1,29 +1,48 @@
-"""``python -m harness <command>``: the project's command line."""
+"""python -m harness COMMAND: the project's command line."""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 
-from harness import bench, design, figures, reference, simulate_cli
+# Each command's module is imported only when that command runs (``simulate`` needs neither matplotlib nor
+# the reference solutions); the one-line help is for the list of commands.
+COMMANDS = {
+    "simulate": ("harness.simulate_cli", "co-simulate plant and controller FMUs, locating contact and switching "
+                                         "events"),
+    "design": ("harness.design", "offline design of the four bang-bang strategies (the paper's Table 1)"),
+    "references": ("harness.reference", "regenerate the independent reference traces (tests/reference/)"),
+    "figures": ("harness.figures", "write the paper's Figs. 2-6 (PNG) and Table 1 (Markdown)"),
+    "bench": ("harness.bench", "work-precision benchmark of the masters"),
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The parser and the sub-parser of each command; only ``command``'s is complete (None: every one)."""
     parser = argparse.ArgumentParser(prog="python -m harness", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    simulate_cli.register_cli(commands)
-    design.register_cli(commands)
-    reference.register_cli(commands)
-    figures.register_cli(commands)
-    bench.register_cli(commands)
-    return parser
+    for name, (module, summary) in COMMANDS.items():
+        if command is None or name == command:
+            importlib.import_module(module).register_cli(commands)
+        else:
+            commands.add_parser(name, help=summary, add_help=False)
+    return parser, commands.choices
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    return int(args.func(args, parser) or 0)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((word for word in argv if not word.startswith("-")), None)
+    parser, subparsers = build_parser(command if command in COMMANDS else "")
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        subparsers[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
+    try:  # the command's errors show the command's usage
+        return int(args.func(args, subparsers[args.command]) or 0)
+    except BrokenPipeError:  # the reader went away (``| head``): stop quietly, as a Unix tool does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 def exit_without_finalization(code: int) -> None:

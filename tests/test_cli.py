@@ -52,3 +52,28 @@ def test_an_fmu_error_reaches_the_user_with_the_fmu_message(tmp_path):
     assert done.returncode == 1
     assert "m = -1.0 is out of range; allowed: m > 0" in done.stderr
     assert "instance 'plant'" in done.stderr
+
+
+def test_a_bad_argument_of_a_command_shows_that_commands_usage(tmp_path):
+    for args, usage in ((["design", "--bogus"], "usage: python -m harness design"),
+                        (["simulate", "--step", "-1"], "usage: python -m harness simulate")):
+        done = run_cli(*args, cwd=tmp_path)
+        assert done.returncode == 2 and done.stderr.startswith(usage), done.stderr
+        assert "Traceback" not in done.stderr
+
+
+def test_simulate_imports_no_other_commands_modules(tmp_path):
+    code = ("import sys; from harness.__main__ import main; "
+            f"status = main(['simulate', '--no-plot', '--output', {str(tmp_path / 'r.csv')!r}]); "
+            "print(status, sorted(m for m in sys.modules if m in ('matplotlib', 'harness.figures', "
+            "'harness.bench', 'harness.reference', 'harness.design')))")
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert done.stdout.splitlines()[-1] == "0 []", done.stdout + done.stderr
+
+
+def test_a_closed_pipe_ends_quietly(tmp_path):
+    """``python -m harness simulate | head -1``: the reader leaves before the summary is written."""
+    done = subprocess.run(["bash", "-c", f"set -o pipefail; {sys.executable} -m harness simulate --no-plot "
+                                         f"--output {tmp_path / 'r.csv'} | true"],
+                          cwd=tmp_path, capture_output=True, text=True)
+    assert done.returncode == 141 and done.stderr == "", done.stderr
