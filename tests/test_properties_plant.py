@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from hypothesis import assume, given
 from hypothesis import strategies as st
@@ -67,13 +68,28 @@ def test_damped_energy_never_grows_beyond_the_work_of_q(m, k, c, delta, v, Q, st
         assert physics.mechanical_energy(state, params) <= energy + work + 1e-9 * scale
 
 
+def _decided_by_rounding(params, v, Q, step, force_change):
+    """Whether the mode flags of the trajectory change when force_tolerance moves by ``force_change``: a dip
+    of the contact force to -force_tolerance within round-off, a tie."""
+    def flags(tolerance):
+        changed = replace(params, force_tolerance=tolerance)
+        return [(state.in_contact, state.impacts) for state in
+                trajectory(changed, physics.initial_state(0.0, 0.0, v, Q, changed), Q, step, round(0.5 / step))]
+
+    return flags(max(params.force_tolerance - force_change, 0.0)) != flags(params.force_tolerance + force_change)
+
+
 @given(m=masses, k=stiffnesses, c=dampings, delta=offsets, v=speeds, Q=forces, step=steps,
        force_tolerance=st.sampled_from([0.0, 1e-6, 1e-3, 0.1]))
 def test_a_step_and_seven_substeps_agree(m, k, c, delta, v, Q, step, force_tolerance):
     """States agree to 1e-10 at common instants; the mode flags too, except at an instant within 1e-12 s of
     a mode change, where rounding decides on which side of it the instant falls.  (Large force tolerances
-    widen the window in which a step could end between Fc = 0 and Fc = -force_tolerance.)"""
+    widen the window in which a step could end between Fc = 0 and Fc = -force_tolerance.)  A contact whose
+    force dips to exactly -force_tolerance (to round-off) is a tie that rounding decides: such an example
+    (Hypothesis found m = 0.1, k = 10, c = 0, v = 0.1, force_tolerance = 0.1, where the dip is -sqrt(k m) v)
+    is not one this property can judge."""
     params = physics.PlantParameters(m=m, k=k, c=c, delta=delta, force_tolerance=force_tolerance)
+    scale = abs(Q) + k * delta + c * (abs(v) + 1.0)
     coarse = fine = physics.initial_state(0.0, 0.0, v, Q, params)
     for _ in range(round(0.5 / step)):
         coarse, changes = physics.advance(coarse, Q, step, params)
@@ -81,8 +97,9 @@ def test_a_step_and_seven_substeps_agree(m, k, c, delta, v, Q, step, force_toler
         for substep in range(7):
             fine, changes = physics.advance(fine, Q, step / 7, params)
             near_a_change |= substep == 6 and any(abs(change.time - step / 7) < 1e-12 for change in changes)
-        if not near_a_change:
-            assert (coarse.in_contact, coarse.impacts) == (fine.in_contact, fine.impacts)
+        if not near_a_change and (coarse.in_contact, coarse.impacts) != (fine.in_contact, fine.impacts):
+            assume(not _decided_by_rounding(params, v, Q, step, 1e-9 * scale))
+            raise AssertionError(f"flags differ: one step {coarse}, seven sub-steps {fine}")
         for name in ("x1", "x2", "v"):
             assert abs(getattr(coarse, name) - getattr(fine, name)) <= 1e-10 * (1.0 + abs(getattr(fine, name)))
 
@@ -118,4 +135,4 @@ def test_get_state_steps_set_state_same_steps_is_bit_identical(m, k, c, delta, v
             time += h
         outputs.append([slave.vars[vr].getter() for vr in slave.vars])
     assert outputs[0] == outputs[1]
-    assume(all(math.isfinite(x) for x in outputs[0] if isinstance(x, float) and x != math.inf))
+    assume(not any(isinstance(x, float) and math.isnan(x) for x in outputs[0]))
