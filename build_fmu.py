@@ -10,12 +10,23 @@ system as an SSP 1.0 package, see ``harness/ssp.py``).
 Each model is one folder of ``fmu_src/``: its PythonFMU slave plus the modules it ships, every one under a name
 unique to that FMU (two FMUs in one process that ship a module of the same name would share it).
 ``fmu_src/model_description.py`` completes the modelDescription.xml at build time and is not shipped.
+
+Builds are reproducible: the same sources (and the same PythonFMU) give byte-identical FMUs and SSP.
+PythonFMU writes a random GUID, the build time and the zip members in file-system order; each FMU it builds
+is rewritten with a GUID derived from the FMU's content, no generationDateAndTime (optional in FMI 2.0; set
+SOURCE_DATE_EPOCH to have one), and members in a fixed order with fixed dates and permissions.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import os
+import re
 import sys
+import time
+import uuid
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +34,9 @@ ROOT = Path(__file__).resolve().parent
 FMU_SRC = ROOT / "fmu_src"
 DIST = ROOT / "dist"
 SSP_NAME = "ApproachAndTouch.ssp"  # plant + controller as an SSP system, built after the FMUs
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold
+# Name-based (uuid5) GUIDs from the SHA-256 of an FMU's content live in this namespace.
+GUID_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "https://github.com/approach-and-touch-fmu/guid")
 
 
 @dataclass(frozen=True)
@@ -61,13 +75,51 @@ def build(model: Model, dest: Path = DIST) -> Path:
     for folder in (FMU_SRC, FMU_SRC / model.folder):
         if str(folder) not in sys.path:
             sys.path.insert(0, str(folder))
-    return FmuBuilder.build_FMU(
+    fmu = FmuBuilder.build_FMU(
         model.slave,
         dest=dest / f"{model.name}.fmu",
         project_files=model.project_files,
         canGetAndSetFMUstate=True,
         canSerializeFMUstate=True,
     )
+    return make_reproducible(Path(fmu))
+
+
+_GUID = re.compile(rb'\bguid="[^"]*"')
+_GENERATION_DATE = re.compile(rb'\s+generationDateAndTime="[^"]*"')
+
+
+def make_reproducible(fmu: Path) -> Path:
+    """Rewrite ``fmu`` in place so that its bytes depend on its content only (see the module docstring)."""
+    with zipfile.ZipFile(fmu) as archive:
+        members = {info.filename: archive.read(info) for info in archive.infolist() if not info.is_dir()}
+    description = _GENERATION_DATE.sub(b"", members.pop("modelDescription.xml"))
+    if _GUID.search(description) is None:
+        raise ValueError(f"{fmu}: modelDescription.xml has no guid attribute")
+    description = _GUID.sub(b'guid=""', description, count=1)
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch:
+        stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(int(epoch)))
+        description = description.replace(b'guid=""', f'guid="" generationDateAndTime="{stamp}"'.encode(), 1)
+    digest = hashlib.sha256()
+    for name in sorted(members):
+        digest.update(f"{name}\0{len(members[name])}\0".encode())
+        digest.update(members[name])
+    digest.update(description)
+    guid = uuid.uuid5(GUID_NAMESPACE, digest.hexdigest())
+    members["modelDescription.xml"] = description.replace(b'guid=""', f'guid="{{{guid}}}"'.encode(), 1)
+
+    partial = fmu.with_name(fmu.name + ".partial")
+    with zipfile.ZipFile(partial, "w") as archive:
+        for name in ["modelDescription.xml", *sorted(set(members) - {"modelDescription.xml"})]:
+            entry = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+            entry.compress_type = zipfile.ZIP_DEFLATED
+            entry.create_system = 3  # Unix, so that the permissions below are read as such
+            executable = name.startswith("binaries/")
+            entry.external_attr = (0o100755 if executable else 0o100644) << 16
+            archive.writestr(entry, members[name], compresslevel=9)
+    partial.replace(fmu)
+    return fmu
 
 
 def main(argv: list[str] | None = None) -> int:

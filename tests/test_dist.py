@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import re
 import zipfile
 
@@ -10,26 +11,74 @@ import pytest
 import build_fmu
 
 
-def normalized_description(fmu) -> str:
-    with zipfile.ZipFile(fmu) as archive:
-        text = archive.read("modelDescription.xml").decode("utf-8")
-    return re.sub(r'(guid|generationDateAndTime)="[^"]*"', r'\1=""', text)
+@pytest.fixture(scope="module")
+def built_dist(built_fmus):
+    """What ``python build_fmu.py`` writes, from the current sources, in a temporary folder."""
+    dest = built_fmus[build_fmu.MODELS[0].name].parent
+    if not (dest / build_fmu.SSP_NAME).exists():
+        build_fmu.build_ssp(dest, built_fmus)
+    return dest
 
 
-def shipped_sources(fmu) -> dict[str, bytes]:
-    with zipfile.ZipFile(fmu) as archive:
-        return {name: archive.read(name) for name in archive.namelist()
-                if name.startswith("resources/") and name.endswith(".py") and "/pythonfmu/" not in name}
+def archive_content(archive_file) -> list[tuple]:
+    """Every member of a zip as (name, date, permissions, content), in archive order, an FMU inside an SSP
+    by its own members: what the archive holds, whatever the zlib at hand makes of it compressed."""
+    with zipfile.ZipFile(archive_file) as archive:
+        return [(info.filename, info.date_time, info.external_attr >> 16,
+                 archive_content(io.BytesIO(archive.read(info))) if info.filename.endswith(".fmu")
+                 else archive.read(info))
+                for info in archive.infolist()]
 
 
-@pytest.mark.parametrize("model", build_fmu.MODELS, ids=lambda model: model.name)
-def test_dist_fmu_is_up_to_date(model, built_fmus):
-    committed = build_fmu.DIST / f"{model.name}.fmu"
+def differences(committed, fresh) -> list[str]:
+    old, new = archive_content(committed), archive_content(fresh)
+    if old == new:
+        return []
+    old_members, new_members = ({name: rest for name, *rest in content} for content in (old, new))
+    return [name for name in sorted(set(old_members) | set(new_members))
+            if old_members.get(name) != new_members.get(name)] or ["the member order"]
+
+
+@pytest.mark.parametrize("name", [*(f"{model.name}.fmu" for model in build_fmu.MODELS), build_fmu.SSP_NAME])
+def test_dist_is_what_build_fmu_makes_of_the_sources(name, built_dist):
+    committed = build_fmu.DIST / name
     assert committed.exists(), f"{committed} is missing: run `python build_fmu.py`"
-    fresh = built_fmus[model.name]
-    stale = "dist/ is stale against fmu_src/: run `python build_fmu.py` and commit dist/"
-    assert shipped_sources(committed) == shipped_sources(fresh), stale
-    assert normalized_description(committed) == normalized_description(fresh), stale
+    changed = differences(committed, built_dist / name)
+    assert not changed, f"dist/{name} is stale against fmu_src/ (differs in {changed}): " \
+                        "run `python build_fmu.py` and commit dist/"
+
+
+def test_building_twice_gives_the_same_bytes(tmp_path, built_dist):
+    assert build_fmu.main(["--dest", str(tmp_path)]) == 0
+    for name in [*(f"{model.name}.fmu" for model in build_fmu.MODELS), build_fmu.SSP_NAME]:
+        assert (tmp_path / name).read_bytes() == (built_dist / name).read_bytes(), name
+
+
+def rewritten(fmu, path, change: dict[str, bytes]):
+    """A copy of ``fmu`` at ``path`` with the members in ``change`` replaced, in reversed member order."""
+    with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(path, "w") as target:
+        for info in reversed(source.infolist()):
+            target.writestr(info.filename, change.get(info.filename, source.read(info)))
+    return path
+
+
+def test_the_guid_and_bytes_follow_the_content_only(tmp_path, built_dist):
+    from fmpy import read_model_description
+
+    fmu = built_dist / f"{build_fmu.MODELS[0].name}.fmu"
+    with zipfile.ZipFile(fmu) as archive:
+        description = archive.read("modelDescription.xml").decode()
+    guid = read_model_description(fmu).guid
+    assert re.fullmatch(r"\{[0-9a-f-]{36}\}", guid) and "generationDateAndTime" not in description
+    as_pythonfmu_writes_it = description.replace(guid, "5f6e5e3a-f73a-11f1-9cf9-02fc00000001").replace(
+        "generationTool=", 'generationDateAndTime="2026-12-13T21:14:25+00:00" generationTool=')
+    again = build_fmu.make_reproducible(rewritten(fmu, tmp_path / "again.fmu",
+                                                  {"modelDescription.xml": as_pythonfmu_writes_it.encode()}))
+    assert again.read_bytes() == fmu.read_bytes()
+
+    source = next(name for name in zipfile.ZipFile(fmu).namelist() if name.endswith("_physics.py"))
+    changed = build_fmu.make_reproducible(rewritten(fmu, tmp_path / "changed.fmu", {source: b"# changed\n"}))
+    assert read_model_description(changed).guid != guid
 
 
 LOAD_AN_FMU_THEN_BUILD = """
