@@ -144,7 +144,7 @@ def _as_json_object(item: Design, extension: float | None) -> dict:
         "t1": _value(item.t1),
         "t2": _value(item.t2),
         "t3": _value(item.t3),
-        "t_graze": _value(item.t_graze),
+        "tc": _value(item.t_graze),
         "feasible": item.feasible,
         "reason": item.reason,
     }
