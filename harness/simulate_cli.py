@@ -118,5 +118,5 @@ def run_simulate_cli(args, parser) -> int:
         figure = args.plot or args.output.with_suffix(".png")
         mode = "fixed step" if args.fixed_step else "event location"
         title = f"strategy {strategy}, h = {args.step} s, {mode}"
-        print(f"wrote {plot_approach_and_touch(result, figure, title)}")
+        print(f"wrote {plot_approach_and_touch(result, figure, title, fixed_step=args.fixed_step)}")
     return 0

@@ -20,3 +20,26 @@ def test_figures_are_written(tmp_path):
     for path in written:
         if path.suffix == ".png":
             assert path.read_bytes()[:4] == b"\x89PNG" and path.stat().st_size > 30_000
+
+
+def test_dense_trace_passes_through_every_recorded_row_and_finds_the_contacts():
+    """The figures' smooth curves are the plant between communication points with Q held: they must meet
+    the co-simulation's rows (h = 1e-2, fixed step, so that the plant's contacts fall inside steps)."""
+    import numpy as np
+
+    from harness.master import Master
+    from harness.plots import dense_plant_trace
+    from harness.scenario import approach_and_touch_system
+
+    result = Master(approach_and_touch_system(4), step=1e-2, fixed_step=True).simulate(0.0, 1.0)
+    dense = dense_plant_trace(result, samples_per_second=1000.0)
+    rows = result.values
+    assert len(dense.time) > 5 * len(rows)
+    at_rows = np.searchsorted(dense.time, rows["time"])
+    assert np.all(dense.time[at_rows] == rows["time"])
+    for dense_column, column in ((dense.x2, "plant.x2"), (dense.Fc, "plant.Fc")):
+        assert np.max(np.abs(dense_column[at_rows] - rows[column])) < 1e-9, column
+    # the plant's own contact onsets, inside the steps: the first at delta / v_a, the second impact
+    v_a = result.parameters["plant.v_start"]
+    assert len(dense.contacts) == 2 and abs(dense.contacts[0] - 0.1 / v_a) < 1e-12
+    assert 0 < dense.contacts[1] % 1e-2 < 1e-2 - 1e-9
