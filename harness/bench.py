@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import platform
 import statistics
+import textwrap
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -169,28 +171,52 @@ def estimated_seconds(step: float, seconds_per_step: float) -> float:
     return STOP_TIME / step * seconds_per_step
 
 
-def run(quick: bool = False, repeats: int | None = None) -> dict:
+def machine_description() -> str:
+    """CPU model (from /proc/cpuinfo where there is one), logical cores, Python, operating system."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
+            cpu = next((line.split(":", 1)[1].strip() for line in cpuinfo if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    system = f"{platform.system()} {platform.release()}"
+    try:
+        system = f"{platform.freedesktop_os_release()['PRETTY_NAME']}, {system}"
+    except (OSError, KeyError, AttributeError):
+        pass
+    return (f"{cpu} ({platform.machine()}, {os.cpu_count()} logical cores), "
+            f"{platform.python_implementation()} {platform.python_version()}, {system}")
+
+
+def run(quick: bool = False, repeats: int | None = None, progress: Callable[[str], None] = print) -> dict:
+    """Measure every point of the grid; ``progress`` gets a line before and after each point."""
     wrapper_cost = wrapper_cost_seconds()
     repeats = repeats or (2 if quick else 5)
     grid = GRIDS["quick" if quick else "full"]
+    hosts = available_hosts()
+    total = sum(len(grid.get(name, grid["fixed"])) for name in hosts)
     points = []
-    for name, host in available_hosts().items():
+    for name, host in hosts.items():
         steps = grid.get(name, grid["fixed"])
         seconds_per_step = None
         for step in steps:
-            if seconds_per_step is not None and estimated_seconds(step, seconds_per_step) > SLOW_POINT_SECONDS:
-                points.append(Point(name, step, skipped=f"estimated {estimated_seconds(step, seconds_per_step):.0f} s"
-                                                        f" per run > {SLOW_POINT_SECONDS:.0f} s"))
+            counter = f"[{len(points) + 1:>2}/{total}]"
+            estimate = None if seconds_per_step is None else estimated_seconds(step, seconds_per_step)
+            if estimate is not None and estimate > SLOW_POINT_SECONDS:
+                points.append(Point(name, step, skipped=f"estimated {estimate:.0f} s per run > "
+                                                        f"{SLOW_POINT_SECONDS:.0f} s"))
+                progress(f"{counter} {describe(points[-1])}")
                 continue
+            expected = "" if estimate is None else f", about {min(estimate * repeats, SLOW_POINT_SECONDS):.0f} s"
+            progress(f"{counter} {name}, h = {step:g}: running{expected} ...")
             point = measure(name, host, step, repeats, SLOW_POINT_SECONDS, wrapper_cost)
             seconds_per_step = point.wall_seconds / (STOP_TIME / step)
             points.append(point)
-            print(describe(point), flush=True)
+            progress(f"{' ' * len(counter)} {describe(point)}")
     return {
         "scenario": f"{SCENARIO} (strategy 4, paper's parameters), {STOP_TIME} s simulated",
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, Python {platform.python_version()}, "
-                   f"{platform.system()} {platform.release()}",
+        "machine": machine_description(),
         "repeats": repeats,
         "points": [asdict(point) for point in points],
         "summary": summarize(points),
@@ -244,25 +270,54 @@ def extrapolate_to_equal_error(measured: list[Point], ours: Point) -> dict:
 
 
 def plot(results: dict, path: Path) -> Path:
+    """The work-precision diagram of ``results`` (what ``run`` returns, or a file ``--output`` wrote)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axis = plt.subplots(figsize=(8, 5.5), layout="constrained")
+    figure, axis = plt.subplots(figsize=(9, 6.2), layout="constrained")
     points = [p for p in results["points"] if not p["skipped"]]
-    for name in dict.fromkeys(p["master"] for p in points):
+
+    def error(p):
+        return max(p["error_x2"], 1e-16)
+
+    names = list(dict.fromkeys(p["master"] for p in points))
+    colors = dict(zip(names, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
+    for name in names:
         line = sorted((p for p in points if p["master"] == name), key=lambda p: p["wall_seconds"])
-        axis.loglog([p["wall_seconds"] for p in line], [max(p["error_x2"], 1e-16) for p in line], "o-", label=name)
-        for p in line:
-            axis.annotate(f"h={p['step']:g}", (p["wall_seconds"], max(p["error_x2"], 1e-16)), fontsize=7,
-                          textcoords="offset points", xytext=(4, 4))
-    axis.set_xlabel("wall time [s] (median)")
-    axis.set_ylabel(r"max $|x_2 - x_{2,ref}|$ [m]")
-    axis.set_title(f"work-precision, 4-step strategy, {STOP_TIME} s simulated\n{results['date']}, "
-                   f"{results['machine']}", fontsize=9)
+        axis.loglog([p["wall_seconds"] for p in line], [error(p) for p in line], "o-", color=colors[name],
+                    label=name, zorder=3)
+        bounced = [p for p in line if p["second_impact"]]
+        axis.loglog([p["wall_seconds"] for p in bounced], [error(p) for p in bounced], "x", color="k", ms=9,
+                    mew=1.3, zorder=4)
+    # one label per step size: ours below each point; the fixed-step masters' points at one h lie together,
+    # so one label below the group
+    for p in points:
+        if p["master"].endswith("(event location)"):
+            first = p["wall_seconds"] == min(q["wall_seconds"] for q in points if q["master"] == p["master"])
+            axis.annotate(f"h = {_exponent(p['step'])}", (p["wall_seconds"], error(p)), fontsize=8,
+                          textcoords="offset points", xytext=(-7, 0) if first else (0, -9),
+                          ha="right" if first else "center", va="center" if first else "top",
+                          color=colors[p["master"]])
+    fixed = [p for p in points if not p["master"].endswith("(event location)")]
+    for step in sorted({p["step"] for p in fixed}, reverse=True):
+        group = [p for p in fixed if p["step"] == step]
+        left = min(p["wall_seconds"] for p in group)
+        low = min(error(p) for p in group)
+        axis.annotate(f"h = {_exponent(step)}", (left, low), fontsize=8, textcoords="offset points",
+                      xytext=(-4, -9), ha="right", va="top")
+    axis.loglog([], [], "x", color="k", ms=9, mew=1.3, label="second impact (the block bounces off the wall)")
+    wall = [p["wall_seconds"] for p in points]
+    errors = [error(p) for p in points]
+    axis.set_xlim(min(wall) / 2.5, max(wall) * 2.5)
+    axis.set_ylim(min(errors) / 8, max(errors) * 6)
+    axis.set_xlabel("wall time [s] (median of the runs; loading and initializing the FMUs included)")
+    axis.set_ylabel(r"max $|x_2 - x_{2,\mathrm{ref}}|$ [m]")
+    machine = textwrap.fill(f"{results['date'][:10]}, {results['machine']}", width=100)
+    axis.set_title(f"work-precision, {results.get('scenario', '')}\n{machine}", fontsize=9)
     axis.grid(True, which="both", alpha=0.3)
-    axis.legend(fontsize=8)
+    axis.legend(fontsize=8, loc="center right")
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=110)
     plt.close(figure)
@@ -272,14 +327,27 @@ def plot(results: dict, path: Path) -> Path:
 def register_cli(subparsers) -> None:
     parser = subparsers.add_parser("bench", help="work-precision benchmark of the masters", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer points and runs (a smoke test, < 1 min)")
-    parser.add_argument("--output", type=Path, help="write the figures as JSON")
+    parser.add_argument("--output", type=Path, help="write the measurements as JSON")
     parser.add_argument("--plot", type=Path, help="write the work-precision diagram (PNG)")
+    parser.add_argument("--from-json", type=Path, metavar="FILE",
+                        help="measure nothing: print the table of, and plot, the measurements in FILE (written by "
+                             "--output)")
     parser.set_defaults(func=run_bench_cli)
 
 
 def run_bench_cli(args, parser) -> int:
-    results = run(quick=args.quick)
-    print(json.dumps(results["summary"], indent=2))
+    if args.from_json is not None:
+        if args.quick or args.output:
+            parser.error("--from-json measures nothing: --quick and --output do not apply")
+        try:
+            results = json.loads(args.from_json.read_text())
+            results["points"], results["summary"]  # noqa: B018 - the keys a results file must have
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            parser.error(f"--from-json {str(args.from_json)!r}: not a benchmark results file ({error})")
+    else:
+        results = run(quick=args.quick)
+    print()
+    print(summary_table(results))
     if args.output:
         args.output.parent.mkdir(parents=True, exist_ok=True)
         args.output.write_text(json.dumps(results, indent=2))
@@ -287,3 +355,47 @@ def run_bench_cli(args, parser) -> int:
     if args.plot:
         print(f"wrote {plot(results, args.plot)}")
     return 0
+
+
+def _exponent(value: float) -> str:
+    """1e-05 as "1e-5"."""
+    mantissa, _, power = f"{value:.0e}".partition("e")
+    return f"{mantissa}e{int(power)}"
+
+
+def summary_table(results: dict) -> str:
+    """The measurements as a table, then what they show (from ``results["summary"]``)."""
+    header = ("master", "h [s]", "max|x2-x2_ref| [m]", "contact err [s]", "2nd impact", "doStep", "wall [s]",
+              "own overhead")
+    rows = []
+    for p in results["points"]:
+        if p["skipped"]:
+            rows.append((p["master"], _exponent(p["step"]), f"skipped: {p['skipped']}", "", "", "", "", ""))
+            continue
+        contact = "-" if p["contact_time_error"] is None else f"{p['contact_time_error']:+.1e}"
+        overhead = ("" if p.get("overhead_fraction") is None
+                    else f"{p['overhead_per_step_us']:.0f} us/step ({100 * p['overhead_fraction']:.0f} %)")
+        rows.append((p["master"], _exponent(p["step"]), f"{p['error_x2']:.1e}", contact,
+                     "yes" if p["second_impact"] else "no", f"{p['do_step_calls']:,}".replace(",", " "),
+                     f"{p['wall_seconds']:.3f}", overhead))
+    widths = [max(len(str(row[i])) for row in (header, *rows)) for i in range(len(header))]
+    lines = [f"{results.get('scenario', '')}; {results.get('date', '')}; {results.get('machine', '')}", ""]
+    for row in (header, *rows):
+        lines.append("  ".join(f"{cell:<{w}}" if i == 0 else f"{cell:>{w}}"
+                               for i, (cell, w) in enumerate(zip(row, widths))).rstrip())
+    summary = results["summary"]
+    ours = summary["ours_h_1e-2"]
+    lines += ["", f"ours, event location, h = 1e-2: error {ours['error_x2']:.1e} m in {ours['wall_seconds']:.3f} s"]
+    for name, entry in summary["fixed_step_masters"].items():
+        if entry.get("smallest_h_reaching_our_error") is not None:
+            lines.append(f"{name}: reaches that error at h = {_exponent(entry['smallest_h_reaching_our_error'])}, "
+                         f"{entry['wall_ratio_at_equal_error']:.0f}x the wall time")
+        elif "best_error_x2" in entry:
+            text = (f"{name}: does not reach it; best {entry['best_error_x2']:.1e} m at h = "
+                    f"{_exponent(entry['best_h'])} ({entry['error_ratio_at_best']:.1e}x the error, "
+                    f"{entry['wall_ratio_at_best']:.0f}x the wall time)")
+            if "extrapolated_h_for_our_error" in entry:
+                text += (f"; extrapolated (not measured): error ~ h^{entry['extrapolated_order']:.2f}, equal "
+                         f"error at h ~ {entry['extrapolated_h_for_our_error']:.1e} s")
+            lines.append(text)
+    return "\n".join(lines)
