@@ -123,7 +123,8 @@ def make_reproducible(fmu: Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__.replace("``", ""),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     names = [model.name for model in MODELS]
     parser.add_argument("models", nargs="*", metavar="MODEL", help=f"models to build (default: all of {names})")
     parser.add_argument("--dest", type=Path, default=DIST, help="output folder (default: dist/)")

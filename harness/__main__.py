@@ -9,14 +9,21 @@ import sys
 from harness import bench, design, figures, reference, simulate_cli
 
 
+def plain(docstring: str | None) -> str | None:
+    """A docstring as --help text: without the reStructuredText ``literal`` quotes."""
+    return docstring.replace("``", "") if docstring else docstring
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m harness", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m harness", description=plain(__doc__))
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     simulate_cli.register_cli(commands)
     design.register_cli(commands)
     reference.register_cli(commands)
     figures.register_cli(commands)
     bench.register_cli(commands)
+    for command in commands.choices.values():  # the commands' descriptions are their modules' docstrings
+        command.description = plain(command.description)
     return parser
 
 

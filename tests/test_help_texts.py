@@ -1,0 +1,31 @@
+"""``--help`` shows the modules' docstrings as plain text, without reStructuredText's ``literal`` quotes."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+import build_fmu
+from harness.__main__ import build_parser
+
+
+def commands() -> list[str]:
+    action = next(a for a in build_parser()._actions if a.dest == "command")
+    return sorted(action.choices)
+
+
+@pytest.mark.parametrize("command", [None, *commands()])
+def test_harness_help_has_no_double_backticks(command, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        build_parser().parse_args([command, "--help"] if command else ["--help"])
+    text = capsys.readouterr().out
+    assert exit_info.value.code == 0 and "usage:" in text
+    assert "``" not in text, text
+
+
+def test_build_fmu_help_has_no_double_backticks():
+    text = subprocess.run([sys.executable, str(build_fmu.ROOT / "build_fmu.py"), "--help"], capture_output=True,
+                          text=True, timeout=60, cwd=build_fmu.ROOT).stdout
+    assert "usage:" in text and "dist/ApproachAndTouch.ssp" in text and "``" not in text, text
