@@ -43,3 +43,21 @@ def test_dense_trace_passes_through_every_recorded_row_and_finds_the_contacts():
     v_a = result.parameters["plant.v_start"]
     assert len(dense.contacts) == 2 and abs(dense.contacts[0] - 0.1 / v_a) < 1e-12
     assert 0 < dense.contacts[1] % 1e-2 < 1e-2 - 1e-9
+
+
+def test_fixed_step_figure_calls_crossings_seen_not_located(tmp_path, monkeypatch):
+    from harness import plots
+    from harness.master import Master
+    from harness.scenario import approach_and_touch_system
+
+    drawn = []
+    monkeypatch.setattr(plots.plt, "close", drawn.append)
+    result = Master(approach_and_touch_system(4), step=1e-2, fixed_step=True).simulate(0.0, 1.0)
+    plots.plot_approach_and_touch(result, tmp_path / "fixed.png", fixed_step=True)
+    plots.plot_approach_and_touch(result, tmp_path / "located.png")
+    fixed, located = ([text.get_text() for legend in figure.legends for text in legend.get_texts()]
+                      for figure in drawn)
+    assert "crossing seen at a communication point" in fixed and not any("state event" in t for t in fixed)
+    assert "state event (located)" in located
+    annotations = [child.get_text() for axis in drawn[0].axes for child in axis.texts]
+    assert "contact" in annotations and "impact 2" in annotations  # the fixed-step run's second impact
