@@ -1,8 +1,8 @@
 """Every shell and Python block of the READMEs runs as written and prints what the README says it prints.
 
 The blocks are the fenced ones (```` ``` ````) of README.md and fmu_src/*/README.md.  Each runs in a fresh
-folder standing in for a clone after the quick start: ``dist/`` copied in, ``.venv`` this test's Python
-environment (a link to it), the project importable as ``pip install -e`` would make it (PYTHONPATH).  Shell
+folder standing in for a clone after the quick start: a copy of the project's files, ``.venv`` this test's
+Python environment (a link to it), the copy importable as ``pip install -e .`` would make it (PYTHONPATH).  Shell
 blocks run in bash after ``. .venv/bin/activate`` (the README says to activate the venv once), Python
 blocks with ``.venv/bin/python``.  An HTML comment right before a block (blank lines between are allowed)
 says how the block is checked, several separated by ";":
@@ -14,7 +14,8 @@ says how the block is checked, several separated by ";":
 * ``<!-- readme-test: checked by tests/FILE.py::TEST -->``: not run here (long-running); TEST must exist;
 * ``<!-- readme-test: not run: REASON -->``: a synopsis, or a command this environment stands in for;
 * ``<!-- readme-test: may crash at exit -->``: the block passes with a SIGSEGV or SIGABRT at process exit
-  when everything it prints matched (the README explains the crash).
+  when everything it prints matched (the README explains the crash).  An unmarked block that dies so is
+  run again, up to three runs in all.
 
 A block whose lines start with ``$ `` is a transcript: the commands after ``$ `` and then what they print.
 Any other block without a marker must be a shell block (no language, ``sh``, ``bash``, ``console``) or a
@@ -111,24 +112,29 @@ def without_crash_messages(printed: str) -> str:
     return "\n".join(line for line in printed.splitlines() if not CRASH_MESSAGE.match(line))
 
 
+# what a clone does not have: git's own files, and what .gitignore keeps out of it
+NOT_IN_A_CLONE = shutil.ignore_patterns(".git", ".venv", "__pycache__", "*.pyc", ".pytest_cache", ".ruff_cache",
+                                        ".hypothesis", "*.egg-info", "build", "results", "figures")
+
+
 @pytest.fixture
 def clone(tmp_path) -> Path:
-    """A folder like a fresh clone after the quick start: dist/ and .venv."""
-    shutil.copytree(ROOT / "dist", tmp_path / "dist")
-    (tmp_path / ".venv").symlink_to(Path(sys.prefix), target_is_directory=True)
-    return tmp_path
+    """A folder like a fresh clone after the quick start: the project's files and .venv."""
+    shutil.copytree(ROOT, tmp_path / "clone", ignore=NOT_IN_A_CLONE)
+    (tmp_path / "clone" / ".venv").symlink_to(Path(sys.prefix), target_is_directory=True)
+    return tmp_path / "clone"
 
 
-def environment() -> dict[str, str]:
+def environment(clone: Path) -> dict[str, str]:
     env = {k: v for k, v in os.environ.items() if k not in ("VIRTUAL_ENV", "PYTHONHOME", "LD_PRELOAD")}
-    env["PYTHONPATH"] = str(ROOT)  # what `pip install -e .` gives
+    env["PYTHONPATH"] = str(clone)  # what `pip install -e .` in the clone gives
     env["MPLBACKEND"] = "Agg"
     return env
 
 
 def run_shell(commands: str, cwd: Path) -> subprocess.CompletedProcess:
     script = f". .venv/bin/activate\nset -e\n{commands}\n"
-    return subprocess.run(["bash", "-c", script], cwd=cwd, env=environment(), stdout=subprocess.PIPE,
+    return subprocess.run(["bash", "-c", script], cwd=cwd, env=environment(cwd), stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, text=True, timeout=TIMEOUT)
 
 
@@ -137,7 +143,7 @@ def run_block(block: Block, cwd: Path) -> tuple[subprocess.CompletedProcess, str
     if block.language == "python":
         script = cwd / "readme_block.py"
         script.write_text(block.text + "\n")
-        done = subprocess.run([str(cwd / ".venv" / "bin" / "python"), script.name], cwd=cwd, env=environment(),
+        done = subprocess.run([str(cwd / ".venv" / "bin" / "python"), script.name], cwd=cwd, env=environment(cwd),
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=TIMEOUT)
         return done, block.output.text if block.output else None
     lines = block.text.splitlines()
@@ -170,10 +176,12 @@ def test_readme_block(block: Block, clone: Path):
     assert block.language in (*SHELL, "python"), (
         f"{block.name}: a {block.language!r} block needs a readme-test marker (see tests/test_readme.py)")
     done, expected = run_block(block, clone)
-    may_crash = "may crash at exit" in block.markers
-    if done.returncode in CRASH_AT_EXIT and not may_crash:
+    may_crash = block.marker("may crash at exit") is not None
+    for _ in range(2):
+        if done.returncode not in CRASH_AT_EXIT or may_crash:
+            break
         # A process that loaded PythonFMU libraries now and then dies in the interpreter's finalization
-        # (README, Reliability); once is that, twice is the block's fault.
+        # (README, Reliability: measured 1 in 6 to 1 in 12): once may be that, three times is the block.
         print(f"{block.name}: exit status {done.returncode}, run again:\n{done.stdout}")
         done, expected = run_block(block, clone)
     crashed_late = may_crash and done.returncode in CRASH_AT_EXIT
