@@ -19,15 +19,22 @@ COMMANDS = {
 }
 
 
+def plain(docstring: str | None) -> str | None:
+    """A docstring as --help text: without the reStructuredText ``literal`` quotes."""
+    return docstring.replace("``", "") if docstring else docstring
+
+
 def build_parser(command: str | None = None) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The parser and the sub-parser of each command; only ``command``'s is complete (None: every one)."""
-    parser = argparse.ArgumentParser(prog="python -m harness", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m harness", description=plain(__doc__))
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, summary) in COMMANDS.items():
         if command is None or name == command:
             importlib.import_module(module).register_cli(commands)
         else:
             commands.add_parser(name, help=summary, add_help=False)
+    for subparser in commands.choices.values():  # the commands' descriptions are their modules' docstrings
+        subparser.description = plain(subparser.description)
     return parser, commands.choices
 
 
