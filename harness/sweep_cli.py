@@ -1,0 +1,174 @@
+"""``python -m harness sweep``: run many co-simulations of the approach-and-touch system and map the outcomes.
+
+What varies: ``--vary NAME SPEC`` (a grid FROM:TO:COUNT or a list), ``--vary-rel NAME[,NAME] SPEC`` (changes
+around the nominal, e.g. -5%:+5%:11), ``--sample NAME DIST`` with ``--samples N --sampler sobol``; NAME is
+``instance.variable`` or a master option (strategy, step, tolerance, event_location, latency).  The axes form
+a full product.  Each scenario is one row of the table (CSV, written as it goes; ``--resume`` continues).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from harness.cli_util import parse_start_values
+from harness.scenario import CONTROLLER_FMU, PLANT_FMU
+from harness.sweep import (
+    MASTER_OPTIONS,
+    SAMPLERS,
+    ApproachAndTouchSource,
+    Samples,
+    Settings,
+    SweepSpecError,
+    SystemSource,
+    check_names,
+    default_context,
+    nominal_value,
+    parse_sample,
+    parse_vary,
+    parse_vary_rel,
+    scenario_values,
+    sweep,
+    write_parquet,
+)
+
+DEFAULT_OUTPUT = Path("results") / "sweep.csv"
+
+
+def _positive(kind):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from None
+        if not value > 0 or (kind is float and value == float("inf")):
+            raise argparse.ArgumentTypeError(f"{text!r}: must be > 0")
+        return value
+
+    return parse
+
+
+def register_cli(subparsers) -> None:
+    parser = subparsers.add_parser("sweep", help="parameter sweeps and robustness maps (process pool or Dask)",
+                                   description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    vary = parser.add_argument_group("what varies")
+    vary.add_argument("--vary", nargs=2, action="append", default=[], metavar=("NAME", "SPEC"),
+                      help="e.g. plant.k 90:110:41 (from, to, count) or plant.k 99.9,100,100.1; "
+                           "event_location on,off; strategy 1,2,3,4; latency 0:0.01:11")
+    vary.add_argument("--vary-rel", nargs=2, action="append", default=[], metavar=("NAMES", "SPEC"),
+                      help="e.g. plant.k,plant.c -5%%:+5%%:11: each name over nominal*(1+change), one axis each")
+    vary.add_argument("--sample", nargs=2, action="append", default=[], metavar=("NAME", "DIST"),
+                      help="LO:HI (uniform) or normal:MEAN:SD; the samples are drawn jointly")
+    vary.add_argument("--samples", type=_positive(int), default=64, help="number of samples (default 64)")
+    vary.add_argument("--sampler", choices=SAMPLERS, default="sobol", help="default sobol (scrambled)")
+    vary.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
+    system = parser.add_argument_group("the system and the master (the values that do not vary)")
+    system.add_argument("--strategy", type=int, choices=range(5), default=None, metavar="N",
+                        help="default 4 (with --ssp: the file's)")
+    system.add_argument("--ssp", type=Path, metavar="FILE", help="take the system from an SSP file")
+    system.add_argument("--start-values", nargs="+", metavar="NAME VALUE", default=[],
+                        help="fixed start values, e.g. controller.k 110")
+    system.add_argument("--plant-fmu", type=Path, default=PLANT_FMU)
+    system.add_argument("--controller-fmu", type=Path, default=CONTROLLER_FMU)
+    system.add_argument("--start-time", type=float, default=0.0)
+    system.add_argument("--stop-time", type=float, default=1.0, help="default 1 s")
+    system.add_argument("--step", type=_positive(float), default=1e-2, help="default 0.01 s")
+    system.add_argument("--tolerance", type=_positive(float), default=1e-10, help="default 1e-10 s")
+    system.add_argument("--fixed-step", action="store_true", help="no event location")
+    system.add_argument("--latency", type=float, default=0.0, help="detection latency [s] (default 0)")
+    system.add_argument("--latency-input", default="controller.Fc",
+                        help="the input whose connection the latency delays (default controller.Fc)")
+    run = parser.add_argument_group("where it runs, what it writes")
+    run.add_argument("--workers", type=_positive(int), default=os.cpu_count() or 1,
+                     help=f"local worker processes (default {os.cpu_count() or 1})")
+    run.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://127.0.0.1:8786")
+    run.add_argument("--chunk-size", type=_positive(int), help="scenarios per task (default: about 8 per worker)")
+    run.add_argument("--context", choices=("forkserver", "spawn"), default=default_context(),
+                     help=f"how local workers start (default {default_context()})")
+    run.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help=f"the table (default {DEFAULT_OUTPUT})")
+    run.add_argument("--resume", action="store_true", help="keep the rows in --output, run only the missing")
+    run.add_argument("--map", type=Path, help="the picture (default: the table's name with .png)")
+    run.add_argument("--no-map", action="store_true")
+    run.add_argument("--title", default="", help="title of the map")
+    run.add_argument("--no-progress", action="store_true")
+    bench = parser.add_argument_group("benchmark")
+    bench.add_argument("--bench", action="store_true",
+                       help="measure throughput on the 4-step scenario against a bare FMU2Slave loop and exit")
+    bench.add_argument("--bench-scenarios", type=_positive(int), default=200,
+                       help="scenarios per measurement (default 200)")
+    parser.set_defaults(func=run_sweep_cli)
+
+
+def build(args):
+    """The source, settings and scenario values the arguments describe (SweepSpecError if they are bad)."""
+    start_values = parse_start_values(args.start_values)
+    if args.ssp is not None:
+        from harness.ssp import load_ssp
+
+        if args.plant_fmu != PLANT_FMU or args.controller_fmu != CONTROLLER_FMU:
+            raise SweepSpecError("--plant-fmu and --controller-fmu do not apply with --ssp")
+        args._scratch = tempfile.TemporaryDirectory(prefix="sweep-ssp-")  # the extracted FMUs, for the workers
+        source = SystemSource(load_ssp(args.ssp, args._scratch.name).system, start_values, args.strategy,
+                              label=str(args.ssp))
+    else:
+        source = ApproachAndTouchSource(4 if args.strategy is None else args.strategy, start_values,
+                                        str(args.plant_fmu), str(args.controller_fmu))
+    if not args.stop_time > args.start_time:
+        raise SweepSpecError(f"--stop-time {args.stop_time!r} must be after --start-time {args.start_time!r}")
+    if not args.latency >= 0:
+        raise SweepSpecError(f"--latency {args.latency!r}; allowed: a time >= 0 s")
+    settings = Settings(args.start_time, args.stop_time, args.step, args.tolerance, not args.fixed_step,
+                        args.latency, args.latency_input)
+    axes = [parse_vary(name, text) for name, text in args.vary]
+    for names, text in args.vary_rel:
+        axes.extend(parse_vary_rel(names, text, lambda name: nominal_value(source, settings, name)))
+    samples = None
+    if args.sample:
+        parsed = [parse_sample(name, text) for name, text in args.sample]
+        samples = Samples(tuple(n for n, _ in parsed), tuple(d for _, d in parsed), args.samples, args.sampler,
+                          args.seed)
+    if not axes and samples is None:
+        raise SweepSpecError("nothing varies: give --vary, --vary-rel or --sample (e.g. --vary plant.k 90:110:41); "
+                             f"names: instance.variable or {', '.join(MASTER_OPTIONS)}")
+    values = scenario_values(axes, samples)
+    check_names(source, [n for n in values[0] if not n.endswith(" (rel)")], settings.latency_input)
+    return source, settings, values
+
+
+def run_sweep_cli(args, parser) -> int:
+    if args.bench:
+        from harness.sweep_bench import run_bench
+
+        return run_bench(args.bench_scenarios, args.context)
+    try:
+        source, settings, values = build(args)
+    except (SweepSpecError, argparse.ArgumentTypeError, ValueError) as error:
+        parser.error(str(error))
+    from harness.outcomes import contact_outcomes
+
+    where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
+    print(f"{len(values)} scenarios on {where}; table: {args.output}", file=sys.stderr)
+    try:
+        result = sweep(source, values, contact_outcomes, settings, args.output, workers=args.workers,
+                       scheduler=args.scheduler, resume=args.resume, chunk_size=args.chunk_size,
+                       progress=not args.no_progress, context=args.context)
+    except SweepSpecError as error:
+        parser.error(str(error))
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished scenarios are in {args.output}; --resume continues", file=sys.stderr)
+        return 130
+    print(f"wrote {args.output} ({len(result.rows)} scenarios, {result.ran} run now, {result.seconds:.1f} s)")
+    parquet = args.output.with_suffix(".parquet")
+    if write_parquet(result, parquet):
+        print(f"wrote {parquet}")
+    if not args.no_map:
+        from harness.sweep_report import draw_map
+
+        print(f"wrote {draw_map(result, args.map or args.output.with_suffix('.png'), args.title)}")
+    from harness.sweep_report import summary
+
+    print(summary(result))
+    return 0
