@@ -618,12 +618,13 @@ def fingerprint(source, settings: Settings, values: list[dict], measure) -> str:
 
 def sweep(source, values: list[dict], measure, settings: Settings = Settings(), output: Path | str | None = None,
           workers: int = 1, scheduler: str | None = None, resume: bool = False, chunk_size: int | None = None,
-          progress: bool = False, context: str | None = None, on_pool=None) -> SweepResult:
+          progress: bool = False, context: str | None = None, on_pool=None, on_chunk=None) -> SweepResult:
     """Run every scenario of ``values`` (one dict per scenario) and return the table.
 
     ``output``: the CSV, written as chunks finish (without it a temporary file is used); ``resume``: keep
     the rows already in ``output`` and run only the missing scenarios.  ``scheduler``: a Dask scheduler's
-    address instead of the local pool of ``workers`` processes.
+    address instead of the local pool of ``workers`` processes.  ``on_chunk(result)`` is called after each
+    finished chunk is written; ``on_pool(pool)`` when a local pool starts.
     """
     import tempfile
 
@@ -658,6 +659,8 @@ def sweep(source, values: list[dict], measure, settings: Settings = Settings(), 
             memory.setdefault(result.pid, []).append(result.rss_bytes)
         if bar is not None:
             bar.update(len(result.rows))
+        if on_chunk is not None:
+            on_chunk(result)
 
     try:
         if not chunks:

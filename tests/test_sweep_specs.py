@@ -1,0 +1,137 @@
+"""What varies in a sweep: grids, lists, relative changes, samples; bad specs are usage errors naming the text."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.sweep import (
+    Samples,
+    SweepSpecError,
+    parse_sample,
+    parse_vary,
+    parse_vary_rel,
+    scenario_values,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_grid_includes_both_ends_and_has_count_values():
+    axis = parse_vary("plant.k", "90:110:41")
+    assert len(axis.values) == 41
+    assert axis.values[0] == 90.0 and axis.values[-1] == 110.0
+    assert axis.values[20] == 100.0
+    assert np.allclose(np.diff(axis.values), 0.5)
+
+
+def test_list_keeps_the_given_values_in_order():
+    assert parse_vary("plant.k", "99.9,100,100.1").values == (99.9, 100.0, 100.1)
+    assert parse_vary("strategy", "1,2,3,4").values == (1, 2, 3, 4)
+    assert parse_vary("event_location", "on,off").values == (True, False)
+
+
+def test_relative_changes_one_axis_per_name_around_the_nominal():
+    nominal = {"plant.k": 100.0, "plant.c": 2.0}
+    axes = parse_vary_rel("plant.k,plant.c", "-5%:+5%:11", nominal.__getitem__)
+    assert [a.name for a in axes] == ["plant.k", "plant.c"]
+    assert axes[0].values[0] == pytest.approx(95.0) and axes[0].values[-1] == pytest.approx(105.0)
+    assert axes[1].values[5] == 2.0
+    assert axes[1].relative[0] == pytest.approx(-0.05)
+    values = scenario_values(axes)
+    assert len(values) == 121
+    assert values[12] == {"plant.k": axes[0].values[1], "plant.k (rel)": axes[0].relative[1],
+                          "plant.c": axes[1].values[1], "plant.c (rel)": axes[1].relative[1]}
+
+
+def test_product_varies_the_last_axis_fastest():
+    values = scenario_values([parse_vary("plant.k", "1,2"), parse_vary("plant.c", "3,4,5")])
+    assert [(v["plant.k"], v["plant.c"]) for v in values] == [(1, 3), (1, 4), (1, 5), (2, 3), (2, 4), (2, 5)]
+
+
+@pytest.mark.parametrize("method", ["sobol", "lhs", "halton", "random"])
+def test_samples_lie_in_the_box_and_repeat_with_the_seed(method):
+    parsed = [parse_sample("plant.k", "90:110"), parse_sample("plant.c", "1.8:2.2")]
+    spec = Samples(tuple(n for n, _ in parsed), tuple(d for _, d in parsed), 64, method, seed=3)
+    points = spec.points()
+    k = np.array([p["plant.k"] for p in points])
+    c = np.array([p["plant.c"] for p in points])
+    assert len(points) == 64
+    assert k.min() >= 90 and k.max() <= 110 and c.min() >= 1.8 and c.max() <= 2.2
+    assert points == spec.points()
+    other = Samples(spec.names, spec.distributions, 64, method, seed=4).points()
+    assert other != points
+    # spread over the box: every quarter of k holds some samples
+    assert all(((k >= lo) & (k < lo + 5)).any() for lo in (90, 95, 100, 105))
+
+
+def test_normal_samples_have_the_asked_mean():
+    spec = Samples(("plant.m",), (parse_sample("plant.m", "normal:1:0.01")[1],), 256, "sobol", seed=1)
+    m = np.array([p["plant.m"] for p in spec.points()])
+    assert abs(m.mean() - 1.0) < 2e-3 and 0.008 < m.std() < 0.012
+
+
+@pytest.mark.parametrize("name, text, said", [
+    ("plant.k", "90:110", "FROM:TO:COUNT"),
+    ("plant.k", "90:110:0", "'0' must be a whole number >= 1"),
+    ("plant.k", "90:abc:3", "'abc' is not a number"),
+    ("plant.k", "1,,2", "empty value"),
+    ("plant.k", "1,inf", "must be finite"),
+    ("strategy", "1.5,2", "whole numbers"),
+    ("step", "0,0.01", "allowed: > 0"),
+    ("latency", "-0.001,0", "latency = -0.001"),
+    ("event_location", "on,maybe", "'maybe'; allowed: a comma-separated list of on, off"),
+    ("k", "1,2", "allowed: instance.variable"),
+])
+def test_bad_vary_names_the_text_and_what_is_allowed(name, text, said):
+    with pytest.raises(SweepSpecError) as caught:
+        parse_vary(name, text)
+    assert said in str(caught.value)
+    assert text in str(caught.value) or name in str(caught.value)
+
+
+def test_bad_relative_and_sample_specs():
+    with pytest.raises(SweepSpecError, match="'5' is not a percentage"):
+        parse_vary_rel("plant.k", "5:+5%:3", lambda name: 1.0)
+    with pytest.raises(SweepSpecError, match="HI must be greater than LO"):
+        parse_sample("plant.k", "110:90")
+    with pytest.raises(SweepSpecError, match="normal:MEAN:SD"):
+        parse_sample("plant.k", "gauss:1:2")
+    with pytest.raises(SweepSpecError, match="plant.k varied twice"):
+        scenario_values([parse_vary("plant.k", "1,2"), parse_vary("plant.k", "3")])
+
+
+def _cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "harness", "sweep", *args], cwd=cwd, capture_output=True,
+                          text=True, env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}, timeout=120)
+
+
+def test_cli_bad_spec_is_a_usage_error_and_touches_no_output(tmp_path):
+    table = tmp_path / "t.csv"
+    table.write_text("kept\n")
+    for args, said in [(["--vary", "plant.k", "90:110"], "--vary plant.k 90:110: a grid is FROM:TO:COUNT"),
+                       (["--vary", "plant.kk", "1,2"], "plant has no parameter or input 'kk' (close: plant.k)"),
+                       (["--vary", "ctrl.k", "1,2"], "no instance 'ctrl'"),
+                       (["--vary", "latency", "0,0.001", "--latency-input", "plant.v_start"],
+                        "latency input 'plant.v_start' is not the target of a connection"),
+                       ([], "nothing varies")]:
+        done = _cli(*args, "--output", str(table), "--no-progress", cwd=tmp_path)
+        assert done.returncode == 2, done.stderr
+        assert said in done.stderr
+        assert table.read_text() == "kept\n"
+
+
+def test_cli_resume_of_another_sweep_is_refused(tmp_path):
+    table = tmp_path / "t.csv"
+    first = _cli("--vary", "plant.k", "100", "--output", str(table), "--no-progress", "--no-map", "--workers", "1",
+                 cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    kept = table.read_text()
+    second = _cli("--vary", "plant.k", "101", "--output", str(table), "--no-progress", "--resume", cwd=tmp_path)
+    assert second.returncode == 2
+    assert "was written by a different sweep" in second.stderr
+    assert table.read_text() == kept
