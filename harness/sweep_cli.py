@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -54,6 +55,9 @@ def _positive(kind):
 def register_cli(subparsers) -> None:
     parser = subparsers.add_parser("sweep", help="parameter sweeps and robustness maps (process pool or Dask)",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    # specs such as -5%:+5%:11 or -1:1:3 start with "-": take anything that starts with "-" and a digit as a
+    # value, not as an option (argparse does so for plain negative numbers only)
+    parser._negative_number_matcher = re.compile(r"^-\.?\d")
     vary = parser.add_argument_group("what varies")
     vary.add_argument("--vary", nargs=2, action="append", default=[], metavar=("NAME", "SPEC"),
                       help="e.g. plant.k 90:110:41 (from, to, count) or plant.k 99.9,100,100.1; "

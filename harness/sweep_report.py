@@ -20,7 +20,8 @@ def _label(result: SweepResult, name: str) -> tuple[str, np.ndarray]:
     rel = f"{name} (rel)"
     if rel in result.columns:
         return f"{name} error [%]", 100.0 * result.column(rel)
-    return name, result.column(name).astype(float)
+    unit = {"step": " [s]", "tolerance": " [s]", "latency": " [s]"}.get(name, "")
+    return name + unit, result.column(name).astype(float)
 
 
 def _fmt(value) -> str:
@@ -117,7 +118,10 @@ def _heatmap(ax, result, rows, x_name, y_name, title):
     mesh = ax.pcolormesh(xs, ys, grid, cmap=cmap, norm=norm, shading="nearest")
     _, _, fgrid = _grid(x[rows], y[rows], force)
     if np.isfinite(fgrid).sum() >= 4 and len(xs) > 1 and len(ys) > 1:
-        levels = [lv for lv in (0.001, 0.01, 0.05, 0.1, 0.2, 0.5) if np.nanmin(fgrid) < lv < np.nanmax(fgrid)]
+        from matplotlib.ticker import MaxNLocator
+
+        lo, hi = float(np.nanmin(fgrid)), float(np.nanmax(fgrid))
+        levels = [lv for lv in MaxNLocator(5).tick_values(lo, hi) if lo < lv < hi] if hi > lo else []
         if levels:
             lines = ax.contour(xs, ys, fgrid, levels=levels, colors="k", linewidths=0.7)
             ax.clabel(lines, fmt="%g N", fontsize=7)
@@ -144,16 +148,21 @@ def draw_map(result: SweepResult, path: Path | str, title: str = "") -> Path:
         groups = sorted(set(result.column(names[0]).tolist())) if few else [None]
         x_name = names[1] if few else names[0]
         x_label, x = _label(result, x_name)
-        fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
-        for group in groups:
+        fig, (top, middle, bottom) = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+        final_error = result.column("Fc_error")
+        for number, group in enumerate(groups):
             rows = np.ones(len(x), bool) if group is None else result.column(names[0]) == group
             order = np.argsort(x[rows])
             label = None if group is None else f"{names[0]} = {_fmt(group)}"
-            top.step(x[rows][order], impacts[rows][order], where="mid", label=label)
-            bottom.plot(x[rows][order], force[rows][order], marker=".", ms=3, label=label)
-        top.set_ylabel("impacts")
+            offset = 0.04 * (number - (len(groups) - 1) / 2)  # lines on the same count stay apart
+            top.step(x[rows][order], impacts[rows][order] + offset, where="mid", label=label)
+            middle.plot(x[rows][order], force[rows][order], marker=".", ms=3, label=label)
+            bottom.plot(x[rows][order], final_error[rows][order], marker=".", ms=3, label=label)
+        top.set_ylabel("impacts" + (" (lines offset)" if few else ""))
         top.yaxis.get_major_locator().set_params(integer=True)
-        bottom.set_ylabel("min contact force [N]")
+        middle.set_ylabel("min contact force [N]")
+        middle.axhline(0.0, color="0.5", lw=0.6)
+        bottom.set_ylabel("final Fc - Fd [N]")
         bottom.axhline(0.0, color="0.5", lw=0.6)
         bottom.set_xlabel(x_label)
         if few:

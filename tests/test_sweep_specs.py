@@ -135,3 +135,17 @@ def test_cli_resume_of_another_sweep_is_refused(tmp_path):
     assert second.returncode == 2
     assert "was written by a different sweep" in second.stderr
     assert table.read_text() == kept
+
+
+def test_cli_runs_a_relative_sweep_with_a_negative_spec(tmp_path):
+    table = tmp_path / "rel.csv"
+    done = _cli("--vary-rel", "plant.k", "-0.1%:+0.1%:3", "--output", str(table), "--no-progress", "--workers", "1",
+                cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    with open(table) as rows:
+        header, *lines = rows.read().splitlines()
+    assert header.startswith("scenario,plant.k,plant.k (rel),impacts,")
+    assert [float(line.split(",")[1]) for line in lines] == pytest.approx([99.9, 100.0, 100.1])
+    assert [int(line.split(",")[3]) for line in lines] == [1, 1, 2]
+    assert (tmp_path / "rel.png").stat().st_size > 10_000
+    assert "3 scenarios (plant.k from 99.9 to 100.1); 3 ran, 0 failed. One impact in 2 of 3" in done.stdout
