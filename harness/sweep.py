@@ -340,6 +340,7 @@ class ChunkResult:
     rows: list
     pid: int
     rss_bytes: int  # the worker's resident memory after the chunk
+    cpu_seconds: float = 0.0  # CPU time of the worker process over the chunk
 
 
 def _resident_bytes() -> int:
@@ -354,9 +355,10 @@ def _resident_bytes() -> int:
 
 def run_chunk(chunk: Chunk) -> ChunkResult:
     """Run a chunk's scenarios one after another in this process (a pool or Dask worker)."""
+    cpu = time.process_time()
     rows = [run_scenario(chunk.source, chunk.settings, index, values, chunk.measure)
             for index, values in chunk.scenarios]
-    return ChunkResult(chunk.number, rows, os.getpid(), _resident_bytes())
+    return ChunkResult(chunk.number, rows, os.getpid(), _resident_bytes(), time.process_time() - cpu)
 
 
 def _ignore_interrupts() -> None:
@@ -536,7 +538,9 @@ class SweepResult:
     varied: list[str]  # the varied names, as given
     ran: int  # scenarios run by this call (the others were in the table already)
     seconds: float
-    worker_memory: dict[int, list[int]] = field(default_factory=dict)  # pid: resident bytes after each chunk
+    # pid: (scenarios the worker has run, its resident bytes) after each of its chunks
+    worker_memory: dict[int, list[tuple[int, int]]] = field(default_factory=dict)
+    cpu_seconds: float = 0.0  # CPU time of the workers over the chunks run now
 
     def column(self, name: str) -> np.ndarray:
         kind = self.columns[name]
@@ -645,7 +649,8 @@ def sweep(source, values: list[dict], measure, settings: Settings = Settings(), 
     todo = [(i, v) for i, v in enumerate(values) if i not in table.rows]
     size = chunk_size or default_chunk_size(len(todo), workers)
     chunks = make_chunks(todo, size, source, settings, measure)
-    memory: dict[int, list[int]] = {}
+    memory: dict[int, list[tuple[int, int]]] = {}
+    cpu = [0.0]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -656,7 +661,9 @@ def sweep(source, values: list[dict], measure, settings: Settings = Settings(), 
     def on_result(result: ChunkResult) -> None:
         table.add(result.rows)
         if result.pid:
-            memory.setdefault(result.pid, []).append(result.rss_bytes)
+            done = memory[result.pid][-1][0] if result.pid in memory else 0
+            memory.setdefault(result.pid, []).append((done + len(result.rows), result.rss_bytes))
+            cpu[0] += result.cpu_seconds
         if bar is not None:
             bar.update(len(result.rows))
         if on_chunk is not None:
@@ -675,7 +682,7 @@ def sweep(source, values: list[dict], measure, settings: Settings = Settings(), 
         if bar is not None:
             bar.close()
     rows = [table.rows[i] for i in sorted(table.rows)]
-    result = SweepResult(columns, rows, varied, len(todo), time.perf_counter() - started, memory)
+    result = SweepResult(columns, rows, varied, len(todo), time.perf_counter() - started, memory, cpu[0])
     if scratch is not None:
         scratch.cleanup()
     return result

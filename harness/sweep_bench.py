@@ -34,11 +34,11 @@ def _load(path):
     return slave, {v.name: v.valueReference for v in description.modelVariables}, folder
 
 
-def bare_loop(k_values, step_sizes) -> tuple[float, list[int]]:
-    """Seconds per scenario of the bare loop, and its impacts per scenario (a sanity check)."""
+def bare_loop(k_values, step_sizes) -> tuple[float, float, list[int]]:
+    """Wall and CPU seconds per scenario of the bare loop, and its impacts per scenario (a sanity check)."""
     (plant, p, plant_dir), (controller, c, controller_dir) = _load(PLANT_FMU), _load(CONTROLLER_FMU)
     impacts = []
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     for k in k_values:
         for slave in (plant, controller):
             slave.reset()
@@ -58,11 +58,12 @@ def bare_loop(k_values, step_sizes) -> tuple[float, list[int]]:
             t += h
         impacts.append(plant.getInteger([p["impacts"]])[0])
     seconds = (time.perf_counter() - started) / len(k_values)
+    cpu_seconds = (time.process_time() - cpu) / len(k_values)
     for slave, folder in ((plant, plant_dir), (controller, controller_dir)):
         slave.terminate()
         slave.fmi2FreeInstance(slave.component)
         shutil.rmtree(folder, ignore_errors=True)
-    return seconds, impacts
+    return seconds, cpu_seconds, impacts
 
 
 def run_bench(count: int = 200, context: str | None = None) -> int:
@@ -74,9 +75,9 @@ def run_bench(count: int = 200, context: str | None = None) -> int:
     print(f"sweep benchmark: 4-step scenario, 1 s, h = 1e-2, event location; {count} scenarios "
           f"(plant.k 99.95..100.05); the master's nominal run: {len(step_sizes)} communication steps, "
           f"{nominal.statistics.do_step_calls['plant']} doSteps per FMU")
-    floor, bare_impacts = bare_loop(k_values, step_sizes)
-    print(f"  bare FMU2Slave loop (FMUs loaded once, fmi2Reset): {1e3 * floor:.2f} ms per scenario "
-          f"(impacts 1 in {bare_impacts.count(1)} of {count})")
+    floor, floor_cpu, bare_impacts = bare_loop(k_values, step_sizes)
+    print(f"  bare FMU2Slave loop (FMUs loaded once, fmi2Reset): {1e3 * floor:.2f} ms wall, {1e3 * floor_cpu:.2f} ms "
+          f"CPU per scenario (impacts 1 in {bare_impacts.count(1)} of {count})")
     source, settings = ApproachAndTouchSource(), Settings()
     by_workers = {}
     for workers in (1, 2):
@@ -85,14 +86,18 @@ def run_bench(count: int = 200, context: str | None = None) -> int:
         inside = statistics.median(row["wall_time"] for row in result.rows)
         per_scenario = result.seconds * workers / count
         by_workers[workers] = result.seconds
-        rss = [(pid, m[0], m[-1], len(m)) for pid, m in result.worker_memory.items()]
+        rss = [(pid, m[0], m[-1]) for pid, m in result.worker_memory.items()]
         print(f"  sweep, {workers} worker(s): {result.seconds:.2f} s wall ({ok} ok), "
               f"{60 * count / result.seconds:.0f} scenarios/min; per scenario and worker {1e3 * per_scenario:.2f} ms "
               f"= {per_scenario / floor:.2f}x the bare loop (pool start-up included); median inside a worker "
               f"{1e3 * inside:.2f} ms = {inside / floor:.2f}x")
-        for pid, first, last, chunks in rss:
-            print(f"    worker {pid}: resident memory {first / 2**20:.1f} MiB after its first chunk, "
-                  f"{last / 2**20:.1f} MiB after its last ({chunks} chunks)")
+        cpu = result.cpu_seconds / count
+        print(f"    CPU time in the workers: {1e3 * cpu:.2f} ms per scenario = {cpu / floor_cpu:.2f}x the bare "
+              "loop's CPU time")
+        for pid, (n0, first), (n1, last) in rss:
+            growth = (last - first) / max(1, n1 - n0) / 2**10
+            print(f"    worker {pid}: resident memory {first / 2**20:.1f} MiB after {n0} scenarios, "
+                  f"{last / 2**20:.1f} MiB after {n1} ({growth:.0f} KiB more per scenario)")
     print(f"  scaling 1 -> 2 workers: {by_workers[1] / by_workers[2]:.2f}x "
           f"({50 * by_workers[1] / by_workers[2]:.0f} % of linear)")
     return 0
