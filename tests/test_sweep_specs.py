@@ -149,3 +149,13 @@ def test_cli_runs_a_relative_sweep_with_a_negative_spec(tmp_path):
     assert [int(line.split(",")[3]) for line in lines] == [1, 1, 2]
     assert (tmp_path / "rel.png").stat().st_size > 10_000
     assert "3 scenarios (plant.k from 99.9 to 100.1); 3 ran, 0 failed. One impact in 2 of 3" in done.stdout
+
+
+def test_cli_sweeps_the_system_of_an_ssp_file(tmp_path):
+    table = tmp_path / "ssp.csv"
+    done = _cli("--ssp", str(ROOT / "dist" / "ApproachAndTouch.ssp"), "--vary", "plant.k", "100,100.1",
+                "--output", str(table), "--no-progress", "--no-map", "--workers", "1", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    with open(table) as rows:
+        header, *lines = rows.read().splitlines()
+    assert [int(line.split(",")[2]) for line in lines] == [1, 2]
