@@ -44,6 +44,48 @@ def _intervals(values: np.ndarray, good: np.ndarray) -> list[tuple[float, float]
     return runs
 
 
+def _center(result: SweepResult, name: str):
+    """The middle of an axis: no relative change where it was varied so, else its middle value."""
+    rel = f"{name} (rel)"
+    values = sorted(set(result.column(name).tolist()))
+    if rel in result.columns:
+        changes = result.column(rel)
+        at_zero = result.column(name)[np.abs(changes) < 1e-12]
+        if len(at_zero):
+            return at_zero[0]
+    return values[len(values) // 2]
+
+
+def _one_impact_region(result: SweepResult, names: list[str], ok: np.ndarray, single: np.ndarray) -> str:
+    """Per value of a discrete axis (a few values, e.g. strategy) the share with one impact; along each
+    numeric axis, with the other numeric axes at their middle, the intervals of one impact."""
+    groups = [n for n in names if len(set(result.column(n).tolist())) <= 6 and len(names) > 1]
+    numeric = [n for n in names if n not in groups and result.column(n).dtype != object]
+    group = groups[0] if groups else None
+    group_values = sorted(set(result.column(group).tolist())) if group else [None]
+    parts = []
+    for value in group_values:
+        rows = ok.copy() if group is None else ok & (result.column(group) == value)
+        head = "" if group is None else f"{group} = {_fmt(value)}: "
+        if group is not None:
+            head += f"{100.0 * single[rows].sum() / max(1, rows.sum()):.0f} %"
+        along = []
+        for name in numeric:
+            line = rows.copy()
+            for other in numeric:
+                if other != name:
+                    line &= result.column(other) == _center(result, other)
+            if line.sum() < 2:
+                continue
+            runs = _intervals(result.column(name)[line], single[line])
+            where = "" if len(numeric) == 1 else " (others at their middle)"
+            along.append(f"{name}{where} in " + (", ".join(f"[{_fmt(float(a))}, {_fmt(float(b))}]" for a, b in runs)
+                                                 if runs else "no interval"))
+        parts.append(head + ("; " if head and along else "") + "; ".join(along))
+    parts = [p for p in parts if p]
+    return (": " + " | ".join(parts)) if parts else ""
+
+
 def summary(result: SweepResult) -> str:
     """One paragraph: how many scenarios, where one impact holds, the worst case."""
     names = _axes(result)
@@ -67,18 +109,7 @@ def summary(result: SweepResult) -> str:
     single = ok & (impacts == 1)
     share = 100.0 * single.sum() / max(1, ok.sum())
     text.append(f"One impact in {int(single.sum())} of {int(ok.sum())} ({share:.0f} %)")
-    if single.any() and len(names) == 1 and result.column(names[0]).dtype != object:
-        runs = _intervals(result.column(names[0])[ok], single[ok])
-        text[-1] += ": " + names[0] + " in " + ", ".join(f"[{_fmt(float(a))}, {_fmt(float(b))}]" for a, b in runs)
-    elif single.any():
-        parts = []
-        for name in names:
-            values = result.column(name)[single]
-            if values.dtype == object:
-                parts.append(f"{name} in {{{', '.join(sorted({_fmt(v) for v in values}))}}}")
-            else:
-                parts.append(f"{name} {_fmt(float(values.min()))} to {_fmt(float(values.max()))}")
-        text[-1] += ", spanning " + ", ".join(parts)
+    text[-1] += _one_impact_region(result, names, ok, single)
     text[-1] += "."
     if ok.any():
         worst_impacts = np.where(ok, impacts, -1)

@@ -159,3 +159,37 @@ def test_cli_sweeps_the_system_of_an_ssp_file(tmp_path):
     with open(table) as rows:
         header, *lines = rows.read().splitlines()
     assert [int(line.split(",")[2]) for line in lines] == [1, 2]
+
+
+def test_cli_interrupted_then_resumed_runs_each_scenario_once(tmp_path):
+    import signal
+    import time
+
+    table = tmp_path / "long.csv"
+    args = [sys.executable, "-m", "harness", "sweep", "--vary", "plant.k", "99.96:100.04:24", "--output", str(table),
+            "--no-progress", "--no-map", "--workers", "1", "--chunk-size", "1"]
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    running = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (not table.exists() or len(table.read_text().splitlines()) < 5):
+        time.sleep(0.05)
+    running.send_signal(signal.SIGINT)  # Ctrl-C
+    _, err = running.communicate(timeout=60)
+    assert running.returncode == 130, err
+    assert "--resume continues" in err
+    before = {line.split(",")[0]: line for line in table.read_text().splitlines()[1:]}
+    assert 4 <= len(before) < 24
+    done = subprocess.run([*args, "--resume"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"24 scenarios, {24 - len(before)} run now" in done.stdout
+    after = {line.split(",")[0]: line for line in table.read_text().splitlines()[1:]}
+    assert sorted(after, key=int) == [str(i) for i in range(24)]
+    assert all(after[index] == line for index, line in before.items())  # kept as written, wall time included
+
+
+def test_bench_runs_and_prints_its_figures(tmp_path):
+    done = _cli("--bench", "--bench-scenarios", "4", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    for said in ("bare FMU2Slave loop", "sweep, 1 worker(s)", "sweep, 2 worker(s)", "scenarios/min",
+                 "x the bare loop", "resident memory", "scaling 1 -> 2 workers"):
+        assert said in done.stdout
