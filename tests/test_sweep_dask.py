@@ -89,17 +89,25 @@ def test_killing_a_dask_worker_mid_sweep_loses_no_scenario(cluster, source, tmp_
     values = scenario_values([parse_vary("plant.k", "99.96:100.04:16")])
     reference = sweep(source, values, contact_outcomes, workers=1).rows
     killed = []
+    from distributed import Client
+
+    observer = Client(address, timeout="30s")
+    pid_of = observer.run(os.getpid)  # worker address: process id
 
     def kill_one(result):
-        if not killed:
-            victim = next(w for w in workers if w.poll() is None and w.pid != result.pid) if any(
-                w.pid != result.pid for w in workers) else workers[0]
-            victim.send_signal(signal.SIGKILL)
-            victim.wait(timeout=20)
-            killed.append(victim.pid)
+        if killed:
+            return
+        busy = {address for address, tasks in observer.processing().items() if tasks}
+        victims = [w for w in workers if w.poll() is None and any(pid_of[a] == w.pid for a in busy)]
+        assert victims, "no worker was running a task"  # so the kill interrupts one
+        victim = next((w for w in victims if w.pid != result.pid), victims[0])
+        victim.send_signal(signal.SIGKILL)
+        victim.wait(timeout=20)
+        killed.append(victim.pid)
 
     result = sweep(source, values, contact_outcomes, Settings(), tmp_path / "dask.csv", scheduler=address,
                    chunk_size=1, on_chunk=kill_one)
+    observer.close()
     assert killed
     assert [row["scenario"] for row in result.rows] == list(range(len(values)))
     for row, expected in zip(result.rows, reference):
