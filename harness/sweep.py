@@ -315,10 +315,11 @@ def run_scenario(source, settings: Settings, index: int, values: dict, measure) 
         row.update(measure(result))
         row["do_steps"] = int(sum(result.statistics.do_step_calls.values()))
         row["status"], row["message"] = "ok", ""
-    except (MasterError, ValueError, ArithmeticError, KeyError) as error:
+    except Exception as error:  # noqa: BLE001 - whatever stops one scenario is recorded; the sweep goes on
         row.update({name: None for name in measure.columns})
         row["do_steps"] = None
-        row["status"], row["message"] = "failed", str(error)
+        told = str(error) if isinstance(error, MasterError | ValueError) else f"{type(error).__name__}: {error}"
+        row["status"], row["message"] = "failed", told
     row["wall_time"] = time.perf_counter() - started
     return row
 

@@ -101,10 +101,13 @@ def summary(result: SweepResult) -> str:
             spans.append(f"{name} in {{{', '.join(sorted({_fmt(v) for v in values}))}}}")
         else:
             spans.append(f"{name} from {_fmt(float(np.nanmin(values)))} to {_fmt(float(np.nanmax(values)))}")
-    text = [f"{n} scenarios ({', '.join(spans)}); {int(ok.sum())} ran, {int((~ok).sum())} failed"]
+    text = [f"{n} scenarios ({', '.join(spans)}); {int(ok.sum())} ok, {int((~ok).sum())} failed"]
     if (~ok).any():
         first = next(row for row in result.rows if row["status"] != "ok")
-        text[-1] += f" (e.g. scenario {first['scenario']}: {first['message'][:160]})"
+        message = first["message"] or ""
+        if "FMU log:" in message:  # the FMU's own first word on it says most
+            message = message.split("FMU log:", 1)[1].split(" | ")[0].strip()
+        text[-1] += f" (e.g. scenario {first['scenario']}: {message[:200]})"
     text[-1] += "."
     single = ok & (impacts == 1)
     share = 100.0 * single.sum() / max(1, ok.sum())

@@ -148,7 +148,7 @@ def test_cli_runs_a_relative_sweep_with_a_negative_spec(tmp_path):
     assert [float(line.split(",")[1]) for line in lines] == pytest.approx([99.9, 100.0, 100.1])
     assert [int(line.split(",")[3]) for line in lines] == [1, 1, 2]
     assert (tmp_path / "rel.png").stat().st_size > 10_000
-    assert "3 scenarios (plant.k from 99.9 to 100.1); 3 ran, 0 failed. One impact in 2 of 3" in done.stdout
+    assert "3 scenarios (plant.k from 99.9 to 100.1); 3 ok, 0 failed. One impact in 2 of 3" in done.stdout
 
 
 def test_cli_sweeps_the_system_of_an_ssp_file(tmp_path):
