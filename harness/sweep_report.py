@@ -199,6 +199,7 @@ def draw_map(result: SweepResult, path: Path | str, title: str = "") -> Path:
         bottom.set_ylabel("final Fc - Fd [N]")
         bottom.axhline(0.0, color="0.5", lw=0.6)
         bottom.set_xlabel(x_label)
+        bottom.ticklabel_format(axis="x", useOffset=False)
         if few:
             top.legend(fontsize=8)
         top.set_title(title, fontsize=10)
