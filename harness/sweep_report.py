@@ -138,8 +138,18 @@ def _grid(x: np.ndarray, y: np.ndarray, z: np.ndarray):
     return xs, ys, grid
 
 
-def _heatmap(ax, result, rows, x_name, y_name, title):
+def _impact_colors(top: int):
+    """One colour per impact count 0..top (white: none, blue: one, then warmer)."""
     import matplotlib.colors as colors
+
+    palette = ["#ffffff", "#2c7fb8", "#fdae61", "#d7191c", "#7b3294", "#404040"]
+    top = min(top, len(palette) - 1)
+    cmap = colors.ListedColormap(palette[:top + 1])
+    cmap.set_over(palette[-1])
+    return cmap, colors.BoundaryNorm(np.arange(-0.5, top + 1.5), cmap.N)
+
+
+def _heatmap(ax, result, rows, x_name, y_name, title):
 
     x_label, x = _label(result, x_name)
     y_label, y = _label(result, y_name)
@@ -147,8 +157,7 @@ def _heatmap(ax, result, rows, x_name, y_name, title):
     force = result.column("min_contact_force")[rows]
     xs, ys, grid = _grid(x[rows], y[rows], impacts)
     top = int(max(3, np.nanmax(grid) if np.isfinite(grid).any() else 3))
-    cmap = colors.ListedColormap(["#ffffff", "#2c7fb8", "#fdae61", "#d7191c", "#7b3294", "#404040"][:top + 1])
-    norm = colors.BoundaryNorm(np.arange(-0.5, top + 1.5), cmap.N)
+    cmap, norm = _impact_colors(top)
     mesh = ax.pcolormesh(xs, ys, grid, cmap=cmap, norm=norm, shading="nearest")
     _, _, fgrid = _grid(x[rows], y[rows], force)
     if np.isfinite(fgrid).sum() >= 4 and len(xs) > 1 and len(ys) > 1:
@@ -221,8 +230,10 @@ def draw_map(result: SweepResult, path: Path | str, title: str = "") -> Path:
         fig, ax = plt.subplots(figsize=(6.4, 5))
         x_label, x = _label(result, names[-1])
         y_label, y = _label(result, names[-2] if len(names) > 1 else names[-1])
-        points = ax.scatter(x, y, c=impacts, cmap="viridis", s=12)
-        fig.colorbar(points, ax=ax, label="impacts")
+        top_count = int(max(3, np.nanmax(impacts) if np.isfinite(impacts).any() else 3))
+        cmap, norm = _impact_colors(top_count)
+        points = ax.scatter(x, y, c=impacts, cmap=cmap, norm=norm, s=14, edgecolors="0.3", linewidths=0.3)
+        fig.colorbar(points, ax=ax, ticks=range(top_count + 1), label="impacts")
         ax.set_xlabel(x_label)
         ax.set_ylabel(y_label)
         ax.set_title(title, fontsize=10)
