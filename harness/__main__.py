@@ -16,6 +16,7 @@ COMMANDS = {
     "references": ("harness.reference", "regenerate the independent reference traces (tests/reference/)"),
     "figures": ("harness.figures", "write the paper's Figs. 2-6 (PNG) and Table 1 (Markdown)"),
     "bench": ("harness.bench", "work-precision benchmark of the masters"),
+    "sweep": ("harness.sweep_cli", "parameter sweeps and robustness maps over many co-simulations"),
 }
 
 
