@@ -1,0 +1,171 @@
+"""harness.archive: untrusted zip archives, crafted here in tmp_path."""
+
+import stat
+import struct
+import zipfile
+
+import pytest
+
+from harness.archive import ArchiveError, Limits, SafeArchive, extract_archive, normalised_name
+
+
+def make_zip(path, members, compression=zipfile.ZIP_DEFLATED):
+    """``members``: (name, bytes) or ZipInfo/bytes pairs, written as they are (no name sanitising)."""
+    with zipfile.ZipFile(path, "w", compression) as archive:
+        for name, data in members:
+            info = name if isinstance(name, zipfile.ZipInfo) else zipfile.ZipInfo(name)
+            info.compress_type = compression
+            archive.writestr(info, data)
+    return path
+
+
+def test_a_plain_archive_is_extracted(tmp_path):
+    archive = make_zip(tmp_path / "a.zip", [("modelDescription.xml", b"<x/>"), ("binaries/", b""),
+                                             ("resources/./deep//f.txt", b"hello")])
+    dest = extract_archive(archive, tmp_path / "out")
+    assert (dest / "modelDescription.xml").read_bytes() == b"<x/>"
+    assert (dest / "resources" / "deep" / "f.txt").read_bytes() == b"hello"
+    assert (dest / "binaries").is_dir()
+
+
+@pytest.mark.parametrize("name", ["../evil.txt", "a/../../evil.txt", "/etc/evil.txt", "\\evil.txt",
+                                  "C:evil.txt", "c:/evil.txt", "a\\..\\evil.txt", "..", "./", ""])
+def test_unsafe_names_are_refused_before_anything_is_written(tmp_path, name):
+    archive = make_zip(tmp_path / "a.zip", [("first.txt", b"1"), (name, b"evil")])
+    with pytest.raises(ArchiveError) as caught:
+        extract_archive(archive, tmp_path / "out" / "deeper")
+    message = str(caught.value)
+    assert "a.zip" in message and repr(name) in message and "\n" not in message
+    assert not (tmp_path / "out").exists()  # refused while checking the list, before the first write
+    assert not (tmp_path / "evil.txt").exists()
+
+
+@pytest.mark.filterwarnings("ignore:Duplicate name")
+@pytest.mark.parametrize("names", [("a.txt", "a.txt"), ("a.txt", "./a.txt"), ("A.txt", "a.txt"),
+                                   ("d/", "d"), ("d", "d/x")])
+def test_duplicate_and_colliding_names_are_refused(tmp_path, names):
+    archive = make_zip(tmp_path / "a.zip", [(name, b"x") for name in names])
+    with pytest.raises(ArchiveError, match="duplicate|which is a file"):
+        SafeArchive(archive)
+
+
+def test_symbolic_links_are_refused(tmp_path):
+    link = zipfile.ZipInfo("resources/link")
+    link.create_system = 3
+    link.external_attr = (stat.S_IFLNK | 0o777) << 16
+    archive = make_zip(tmp_path / "a.zip", [(link, b"/etc/passwd")])
+    with pytest.raises(ArchiveError, match="symbolic link"):
+        extract_archive(archive, tmp_path / "out")
+
+
+def test_a_target_outside_the_folder_is_refused_even_through_an_existing_link(tmp_path):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    dest = tmp_path / "out"
+    dest.mkdir()
+    (dest / "resources").symlink_to(outside)  # planted before the extraction
+    archive = make_zip(tmp_path / "a.zip", [("resources/f.txt", b"evil")])
+    with pytest.raises(ArchiveError, match="outside"):
+        extract_archive(archive, dest)
+    assert list(outside.iterdir()) == []
+
+
+def test_a_zip_bomb_is_refused_from_its_header(tmp_path):
+    archive = make_zip(tmp_path / "bomb.zip", [("big.bin", bytes(64 << 20))])  # 64 MiB of zeros, ~64 kB
+    assert archive.stat().st_size < 1 << 20
+    with pytest.raises(ArchiveError, match=r"bomb.zip: member 'big.bin': expands \d+ times .* limit of 200"):
+        extract_archive(archive, tmp_path / "out")
+    limits = Limits(member_bytes=32 << 20, ratio=1e9)
+    with pytest.raises(ArchiveError, match=r"67108864 bytes uncompressed, above the limit of 33554432 bytes "
+                                           r"per member \(raise it with HARNESS_ARCHIVE_MAX_MEMBER_BYTES\)"):
+        extract_archive(archive, tmp_path / "out", limits)
+    assert extract_archive(archive, tmp_path / "out", Limits(ratio=1e9)).joinpath("big.bin").stat().st_size == 64 << 20
+
+
+def test_the_total_and_the_member_count_are_limited(tmp_path):
+    archive = make_zip(tmp_path / "a.zip", [(f"f{i}.bin", bytes(1000)) for i in range(5)])
+    with pytest.raises(ArchiveError, match="more than the limit of 4000 bytes in total"):
+        SafeArchive(archive, Limits(total_bytes=4000))
+    with pytest.raises(ArchiveError, match="5 members, above the limit of 4"):
+        SafeArchive(archive, Limits(members=4))
+
+
+def _lie_about_size(path, name: bytes, size: int):
+    """Rewrite the uncompressed size of member ``name`` in the local and the central header."""
+    data = bytearray(path.read_bytes())
+    local = data.find(b"PK\x03\x04")
+    while local >= 0:
+        name_length = struct.unpack_from("<H", data, local + 26)[0]
+        if data[local + 30:local + 30 + name_length] == name:
+            struct.pack_into("<I", data, local + 22, size)
+        local = data.find(b"PK\x03\x04", local + 4)
+    central = data.find(b"PK\x01\x02")
+    while central >= 0:
+        name_length = struct.unpack_from("<H", data, central + 28)[0]
+        if data[central + 46:central + 46 + name_length] == name:
+            struct.pack_into("<I", data, central + 24, size)
+        central = data.find(b"PK\x01\x02", central + 4)
+    path.write_bytes(bytes(data))
+
+
+def test_a_header_that_lies_about_the_size_does_not_get_past_the_limit(tmp_path, monkeypatch):
+    import harness.archive
+
+    archive = make_zip(tmp_path / "liar.zip", [("big.bin", bytes(8 << 20))])
+    _lie_about_size(archive, b"big.bin", 100)
+    assert zipfile.ZipFile(archive).getinfo("big.bin").file_size == 100
+    with pytest.raises(ArchiveError, match="liar.zip: member 'big.bin': cannot be read"):
+        extract_archive(archive, tmp_path / "out")
+    assert not (tmp_path / "out" / "big.bin").exists()  # the partial file is removed
+
+    # If the reader ever produced more than the header said, the chunked count stops it at the limit.
+    class Endless:
+        def __init__(self, *args):
+            pass
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def read(self, n):
+            return bytes(n)
+
+    monkeypatch.setattr(zipfile.ZipFile, "open", lambda self, info: Endless())
+    monkeypatch.setattr(harness.archive, "CHUNK", 1 << 16)
+    with pytest.raises(ArchiveError, match="'big.bin': 1048576 bytes uncompressed, above the limit of "
+                                           "1000000 bytes per member"):
+        SafeArchive(archive, Limits(member_bytes=1_000_000)).read("big.bin")
+
+
+def test_not_a_zip_and_a_missing_file_are_one_line_errors(tmp_path):
+    (tmp_path / "x.fmu").write_bytes(b"not a zip")
+    with pytest.raises(ArchiveError, match="'.*x.fmu' is not a readable FMU"):
+        extract_archive(tmp_path / "x.fmu", tmp_path / "out", kind="FMU")
+    with pytest.raises(ArchiveError, match="does not exist"):
+        extract_archive(tmp_path / "none.fmu", tmp_path / "out")
+
+
+def test_limits_from_the_environment():
+    limits = Limits.from_environment({"HARNESS_ARCHIVE_MAX_MEMBER_BYTES": "5", "HARNESS_ARCHIVE_MAX_RATIO": "2.5"})
+    assert limits.member_bytes == 5 and limits.ratio == 2.5 and limits.total_bytes == Limits().total_bytes
+    for bad in ("-1", "abc", "0", "1.5"):
+        with pytest.raises(ArchiveError, match="HARNESS_ARCHIVE_MAX_MEMBERS"):
+            Limits.from_environment({"HARNESS_ARCHIVE_MAX_MEMBERS": bad})
+
+
+def test_normalised_names():
+    assert normalised_name("a/./b//c") == "a/b/c"
+    assert normalised_name("dir/") == "dir/"
+    assert normalised_name("a/../b") is None
+
+
+def test_the_dist_fmus_extract(tmp_path):
+    from harness.scenario import CONTROLLER_FMU, PLANT_FMU
+
+    for fmu in (PLANT_FMU, CONTROLLER_FMU):
+        dest = extract_archive(fmu, tmp_path / fmu.stem, kind="FMU")
+        assert (dest / "modelDescription.xml").is_file()
+        assert sorted(p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file()) == sorted(
+            n for n in zipfile.ZipFile(fmu).namelist() if not n.endswith("/"))
