@@ -39,6 +39,7 @@ from pathlib import Path, PurePosixPath
 from fmpy import read_model_description
 from lxml import etree
 
+from harness.archive import ArchiveError, Limits, SafeArchive, normalised_name
 from harness.master import Connection, EventIndicator, Instance, ParameterBinding, System
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -270,7 +271,26 @@ def approach_and_touch_ssp(path: Path | str = SSP_FILE, strategy: int = 4, start
 # --- validation and reading ----------------------------------------------------------------------------
 
 
-def validate_ssd(text: bytes) -> None:
+def parse_xml(text: bytes, where: str):
+    """Parse untrusted XML: no DTD (so no entities to expand, no entity bomb), no network, no huge trees;
+    any error is an ``SspError`` of one line naming ``where``."""
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False, load_dtd=False,
+                             dtd_validation=False, remove_comments=False)
+    try:
+        root = etree.fromstring(text, parser)
+    except etree.XMLSyntaxError as error:
+        raise SspError(f"{where}: malformed XML: {_one_line(error)}") from None
+    docinfo = root.getroottree().docinfo
+    if docinfo.doctype or docinfo.internalDTD is not None or docinfo.externalDTD is not None:
+        raise SspError(f"{where}: a DOCTYPE (DTD, entity declarations) is not allowed in an SSP file")
+    return root
+
+
+def _one_line(error) -> str:
+    return " ".join(str(error).split())
+
+
+def validate_ssd(text: bytes, where: str = SSD_NAME) -> None:
     """Validate SystemStructure.ssd against the SSP 1.0 schemas (the copies that ship with FMPy).
 
     The SSD schema takes the content of ``ssd:ParameterValues`` as any XML (an XML Schema 1.0 restriction):
@@ -278,19 +298,19 @@ def validate_ssd(text: bytes) -> None:
     """
     from fmpy.ssp.ssd import validate_tree
 
-    root = etree.fromstring(text)
+    root = parse_xml(text, where)
     try:
         validate_tree(root, "SystemStructureDescription.xsd")
     except Exception as error:  # noqa: BLE001 - fmpy raises a bare Exception with the schema's messages
-        raise SspError(str(error)) from None
+        raise SspError(_one_line(str(error).replace("SystemStructure.ssd", where))) from None
     for number, parameter_set in enumerate(root.iter(_q(SSV, "ParameterSet")), start=1):
         try:
             validate_tree(etree.fromstring(etree.tostring(parameter_set)), "SystemStructureParameterValues.xsd")
         except Exception as error:  # noqa: BLE001
             message = str(error).replace("Failed to validate SystemStructure.ssd",
-                                         f"SystemStructure.ssd: inline ssv:ParameterSet {number} "
+                                         f"{where}: inline ssv:ParameterSet {number} "
                                          f"({parameter_set.get('name')!r}, line {parameter_set.sourceline})")
-            raise SspError(message) from None
+            raise SspError(_one_line(message)) from None
 
 
 def _split(qualified: str) -> tuple[str, str]:
@@ -300,17 +320,51 @@ def _split(qualified: str) -> tuple[str, str]:
     return instance, variable
 
 
+def _finite(text, what: str) -> float:
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise SspError(f"{what} = {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise SspError(f"{what} = {text!r}; allowed: a finite number")
+    return value
+
+
 def _parameter_value(node, where: str):
+    name = node.get("name")
     for kind in ("Real", "Integer", "Boolean"):
         typed = node.find(_q(SSV, kind))
         if typed is not None:
-            text = typed.get("value")
+            text = (typed.get("value") or "").strip()
+            what = f"{where}: parameter {name!r} ({kind})"
             if kind == "Real":
-                return float(text)
+                return _finite(text, what)
             if kind == "Integer":
-                return int(text)
-            return text.strip() in ("true", "1")
-    raise SspError(f"{where}: parameter {node.get('name')!r} has a type this reader does not support")
+                try:
+                    return int(text)
+                except ValueError:
+                    raise SspError(f"{what} = {text!r}; allowed: a whole number") from None
+            if text not in ("true", "false", "1", "0"):
+                raise SspError(f"{what} = {text!r}; allowed: true, false, 1, 0")
+            return text in ("true", "1")
+    raise SspError(f"{where}: parameter {name!r} has a type this reader does not support")
+
+
+#: Characters a component name may not hold: it becomes a folder name, and the master splits
+#: ``instance.variable`` at the first dot.
+_NAME_FORBIDDEN = set('/\\:.*?"<>|') | {chr(c) for c in range(32)} | {"\x7f"}
+
+
+def check_component_name(name) -> str:
+    """An SSP component name that is safe as an instance name and a folder name, or an ``SspError``."""
+    if not name or not name.strip():
+        raise SspError(f"component name {name!r}: allowed: a non-empty name")
+    bad = sorted(set(name) & _NAME_FORBIDDEN)
+    if bad or name != name.strip() or len(name) > 200:
+        shown = ", ".join(repr(c) for c in bad) if bad else "leading or trailing blanks / over 200 characters"
+        raise SspError(f"component name {name!r} holds {shown}; allowed: a name without path separators, "
+                       "dots, colons, control characters, <>\"|?* or surrounding blanks, at most 200 characters")
+    return name
 
 
 @dataclass
@@ -324,7 +378,14 @@ class SspSystem:
     folder: Path | None = None  # the extracted FMUs
 
 
-def _parameter_sets(archive: zipfile.ZipFile, element, where: str, validate: bool) -> list[tuple[str, dict]]:
+def _member_name(source: str | None, where: str) -> str:
+    normal = normalised_name(source or "")
+    if normal is None or normal.endswith("/"):
+        raise SspError(f"{where}: source {source!r} is not a relative path to a file inside the SSP file")
+    return normal
+
+
+def _parameter_sets(archive: SafeArchive, element, where: str, validate: bool) -> list[tuple[str, dict]]:
     """The (name, {parameter: value}) sets of an element's ParameterBindings, in document order."""
     found = []
     for binding in element.findall(f"{{{SSD}}}ParameterBindings/{{{SSD}}}ParameterBinding"):
@@ -336,17 +397,17 @@ def _parameter_sets(archive: zipfile.ZipFile, element, where: str, validate: boo
         if source:
             if binding.get("sourceBase", "SSD") != "SSD":
                 raise SspError(f"{where}: ParameterBinding sourceBase other than SSD is not supported")
-            try:
-                parameter_set = etree.fromstring(archive.read(str(PurePosixPath(source))))
-            except KeyError:
-                raise SspError(f"{where}: parameter file {source!r} is not in the SSP file") from None
+            member = _member_name(source, f"{where}: ParameterBinding")
+            if member not in archive:
+                raise SspError(f"{where}: parameter file {source!r} is not in the SSP file")
+            parameter_set = parse_xml(archive.read(member), member)
             if validate:
                 from fmpy.ssp.ssd import validate_tree
 
                 try:
                     validate_tree(parameter_set, "SystemStructureParameterValues.xsd")
                 except Exception as error:  # noqa: BLE001
-                    raise SspError(f"{source}: {error}") from None
+                    raise SspError(f"{member}: {_one_line(error)}") from None
         else:
             parameter_set = binding.find(f"{{{SSD}}}ParameterValues/{{{SSV}}}ParameterSet")
             if parameter_set is None:
@@ -357,7 +418,68 @@ def _parameter_sets(archive: zipfile.ZipFile, element, where: str, validate: boo
     return found
 
 
-def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: bool = True) -> SspSystem:
+_EVENT_ATTRIBUTES = {"StateEvent": {"variable", "direction", "level"}, "TimeEvent": {"variable"}}
+
+
+def _events(annotation, components: set[str]) -> tuple[list[EventIndicator], list[str]]:
+    """The event indicators and time-event sources of this project's annotation, every attribute checked."""
+    indicators, time_events = [], []
+    for events in annotation:
+        if not isinstance(events.tag, str):
+            continue
+        if events.tag != _q(MASTER, "Events"):
+            raise SspError(f"annotation {ANNOTATION_TYPE!r}: unknown element {etree.QName(events).localname!r} "
+                           f"(line {events.sourceline}); allowed: master:Events")
+        for event in events:
+            if not isinstance(event.tag, str):
+                continue
+            qname = etree.QName(event)
+            kind = qname.localname
+            where = f"annotation {ANNOTATION_TYPE!r}, line {event.sourceline}"
+            if qname.namespace != MASTER or kind not in _EVENT_ATTRIBUTES:
+                raise SspError(f"{where}: unknown element {kind!r}; allowed: master:StateEvent, master:TimeEvent")
+            unknown = sorted(set(event.attrib) - _EVENT_ATTRIBUTES[kind])
+            if unknown:
+                raise SspError(f"{where}: {kind} has unknown attribute(s) {', '.join(unknown)}; allowed: "
+                               f"{', '.join(sorted(_EVENT_ATTRIBUTES[kind]))}")
+            variable = event.get("variable")
+            instance, dot, name = (variable or "").partition(".")
+            if not dot or not instance or not name:
+                raise SspError(f"{where}: {kind} variable={variable!r}; allowed: instance.variable")
+            if instance not in components:
+                raise SspError(f"{where}: {kind} variable={variable!r} names no component; components: "
+                               f"{', '.join(sorted(components))}")
+            if kind == "TimeEvent":
+                time_events.append(variable)
+                continue
+            direction = event.get("direction", "0").strip()
+            if direction not in ("-1", "0", "1"):
+                raise SspError(f"{where}: StateEvent {variable} direction={direction!r}; allowed: -1, 0, 1")
+            level = _finite(event.get("level", "0"), f"{where}: StateEvent {variable} level")
+            indicators.append(EventIndicator(variable, int(direction), level))
+    return indicators, time_events
+
+
+def _experiment(root) -> Experiment:
+    default = root.find(_q(SSD, "DefaultExperiment"))
+    if default is None:
+        return Experiment()
+    where = "DefaultExperiment"
+    start = _finite(default.get("startTime", 0.0), f"{where} startTime")
+    stop = _finite(default.get("stopTime", DEFAULT_STOP_TIME), f"{where} stopTime")
+    if not stop > start:
+        raise SspError(f"{where}: stopTime = {stop!r} must be after startTime = {start!r}")
+    step = default.find(f"{{{SSD}}}Annotations/{{{SSC}}}Annotation/{{{OSP}}}Algorithm/{{{OSP}}}FixedStepAlgorithm")
+    base = DEFAULT_STEP
+    if step is not None:
+        base = _finite(step.get("baseStepSize"), f"{where} osp:FixedStepAlgorithm baseStepSize")
+        if not base > 0:
+            raise SspError(f"{where}: osp:FixedStepAlgorithm baseStepSize = {base!r}; allowed: a step > 0")
+    return Experiment(start, stop, base)
+
+
+def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: bool = True,
+             limits: Limits | None = None) -> SspSystem:
     """Read an .ssp into a ``harness.master.System``.
 
     Components become instances (their FMUs extracted into ``extract_to``, by default a temporary folder
@@ -368,86 +490,113 @@ def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: b
     the master has none and steps like a fixed-step master).  Supported: one flat system of FMU
     components, inline or ``.ssv`` parameter sets; not supported (an ``SspError`` says so): nested
     systems, system connectors, parameter mappings, connection transformations.
+
+    The file is untrusted: it is read through ``harness.archive`` (names checked, sizes limited by
+    ``limits``, by default ``Limits.from_environment()``), its XML is parsed without DTDs or network, every
+    component name is checked (``check_component_name``) before anything is written, and each FMU is
+    written only to ``<folder>/<component>/<file name>``, inside the folder.  Every problem is an
+    ``SspError`` of one line naming the file.
     """
     path = Path(path)
     if not path.is_file():
         raise SspError(f"SSP file {str(path)!r} does not exist")
+    created = extract_to is None
+    folder = Path(extract_to) if extract_to is not None else None
     try:
-        archive = zipfile.ZipFile(path)
-    except zipfile.BadZipFile:
-        raise SspError(f"{str(path)!r} is not an SSP file (not a zip archive)") from None
-    with archive:
         try:
-            text = archive.read(SSD_NAME)
-        except KeyError:
-            raise SspError(f"{str(path)!r} has no {SSD_NAME}") from None
-        if validate:
-            validate_ssd(text)
-        root = etree.fromstring(text)
-        system_node = root.find(_q(SSD, "System"))
-        if system_node.find(f"{{{SSD}}}Connectors") is not None:
-            raise SspError("system connectors are not supported by this reader")
-        folder = Path(extract_to) if extract_to is not None else _temporary_folder()
-        folder.mkdir(parents=True, exist_ok=True)
-        instances: list[Instance] = []
-        set_names: list[str] = []
-        elements = system_node.find(_q(SSD, "Elements"))
-        for element in (elements if elements is not None else []):
-            if not isinstance(element.tag, str):
-                continue
-            if element.tag != _q(SSD, "Component"):
-                raise SspError(f"element {etree.QName(element).localname} {element.get('name')!r} is not "
-                               "supported by this reader (only FMU components)")
-            name, source = element.get("name"), element.get("source")
-            kind = element.get("type", "application/x-fmu-sharedlibrary")
-            if kind != "application/x-fmu-sharedlibrary":
-                raise SspError(f"component {name!r} has type {kind!r}; only FMUs are supported")
-            member = str(PurePosixPath(source))
-            if member not in archive.namelist():
-                raise SspError(f"component {name!r}: {source!r} is not in the SSP file (only FMUs inside it "
-                               "are supported)")
-            target = folder / name / PurePosixPath(member).name
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_bytes(archive.read(member))
-            start_values = {}
-            for set_name, values in _parameter_sets(archive, element, f"component {name!r}", validate):
-                start_values.update(values)
-                set_names.append(set_name)
-            instances.append(Instance(name, target, start_values))
-        by_name = {instance.name: instance for instance in instances}
-        for set_name, values in _parameter_sets(archive, system_node, "system", validate):
+            archive = SafeArchive(path, limits, kind="SSP file")
+        except ArchiveError as error:
+            raise SspError(str(error)) from None
+        with archive:
+            if SSD_NAME not in archive:
+                raise SspError(f"{str(path)!r} has no {SSD_NAME}")
+            if folder is None:
+                folder = _temporary_folder()
+            return _read(archive, path, folder, validate)
+    except ArchiveError as error:
+        _remove(folder, created)
+        raise SspError(str(error)) from None
+    except SspError as error:
+        _remove(folder, created)
+        message = str(error)
+        raise SspError(message if str(path) in message else f"{path}: {message}") from None
+
+
+def _remove(folder: Path | None, created: bool) -> None:
+    if created and folder is not None:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _read(archive: SafeArchive, path: Path, folder: Path, validate: bool) -> SspSystem:
+    text = archive.read(SSD_NAME)
+    if validate:
+        validate_ssd(text)
+    root = parse_xml(text, SSD_NAME)
+    if root.tag != _q(SSD, "SystemStructureDescription"):
+        raise SspError(f"{SSD_NAME}: the root element is {etree.QName(root).localname!r}, "
+                       "not ssd:SystemStructureDescription")
+    system_node = root.find(_q(SSD, "System"))
+    if system_node is None:
+        raise SspError(f"{SSD_NAME} has no ssd:System")
+    if system_node.find(f"{{{SSD}}}Connectors") is not None:
+        raise SspError("system connectors are not supported by this reader")
+    components = []  # (name, member, element): everything checked before the first FMU is written
+    seen: dict[str, str] = {}
+    elements = system_node.find(_q(SSD, "Elements"))
+    for element in (elements if elements is not None else []):
+        if not isinstance(element.tag, str):
+            continue
+        if element.tag != _q(SSD, "Component"):
+            raise SspError(f"element {etree.QName(element).localname} {element.get('name')!r} is not "
+                           "supported by this reader (only FMU components)")
+        name = check_component_name(element.get("name"))
+        if name.casefold() in seen:
+            raise SspError(f"component name {name!r} is used twice (as {seen[name.casefold()]!r} before)")
+        seen[name.casefold()] = name
+        kind = element.get("type", "application/x-fmu-sharedlibrary")
+        if kind != "application/x-fmu-sharedlibrary":
+            raise SspError(f"component {name!r} has type {kind!r}; only FMUs are supported")
+        source = element.get("source")
+        member = _member_name(source, f"component {name!r}")
+        if member not in archive:
+            raise SspError(f"component {name!r}: {source!r} is not in the SSP file (only FMUs inside it "
+                           "are supported)")
+        components.append((name, member, element))
+    folder.mkdir(parents=True, exist_ok=True)
+    instances: list[Instance] = []
+    set_names: list[str] = []
+    for name, member, element in components:
+        target = archive.copy_to(member, folder / name / PurePosixPath(member).name, inside=folder)
+        start_values = {}
+        for set_name, values in _parameter_sets(archive, element, f"component {name!r}", validate):
+            start_values.update(values)
             set_names.append(set_name)
-            for qualified, value in values.items():
-                instance, variable = _split(qualified)
-                if instance not in by_name:
-                    raise SspError(f"system parameter {qualified!r} names no component")
-                by_name[instance].start_values[variable] = value
-        connections = []
-        for node in system_node.findall(f"{{{SSD}}}Connections/{{{SSD}}}Connection"):
-            if node.get("startElement") is None or node.get("endElement") is None:
-                raise SspError("connections to system connectors are not supported by this reader")
-            if len(node):
-                raise SspError(f"connection {node.get('startElement')}.{node.get('startConnector')} -> "
-                               f"{node.get('endElement')}.{node.get('endConnector')}: transformations are "
-                               "not supported by this reader")
-            connections.append(Connection(f"{node.get('startElement')}.{node.get('startConnector')}",
-                                          f"{node.get('endElement')}.{node.get('endConnector')}"))
-        indicators, time_events = [], []
-        for annotation in system_node.findall(f"{{{SSD}}}Annotations/{{{SSC}}}Annotation"):
-            if annotation.get("type") != ANNOTATION_TYPE:
-                continue
-            for event in annotation.iter(_q(MASTER, "StateEvent")):
-                indicators.append(EventIndicator(event.get("variable"), int(event.get("direction", "0")),
-                                                 float(event.get("level", "0"))))
-            time_events += [event.get("variable") for event in annotation.iter(_q(MASTER, "TimeEvent"))]
-        experiment = Experiment()
-        default = root.find(_q(SSD, "DefaultExperiment"))
-        if default is not None:
-            step = default.find(f"{{{SSD}}}Annotations/{{{SSC}}}Annotation/{{{OSP}}}Algorithm/"
-                                f"{{{OSP}}}FixedStepAlgorithm")
-            experiment = Experiment(float(default.get("startTime", 0.0)),
-                                    float(default.get("stopTime", DEFAULT_STOP_TIME)),
-                                    float(step.get("baseStepSize")) if step is not None else DEFAULT_STEP)
+        instances.append(Instance(name, target, start_values))
+    by_name = {instance.name: instance for instance in instances}
+    for set_name, values in _parameter_sets(archive, system_node, "system", validate):
+        set_names.append(set_name)
+        for qualified, value in values.items():
+            instance, variable = _split(qualified)
+            if instance not in by_name:
+                raise SspError(f"system parameter {qualified!r} names no component")
+            by_name[instance].start_values[variable] = value
+    connections = []
+    for node in system_node.findall(f"{{{SSD}}}Connections/{{{SSD}}}Connection"):
+        if node.get("startElement") is None or node.get("endElement") is None:
+            raise SspError("connections to system connectors are not supported by this reader")
+        if len(node):
+            raise SspError(f"connection {node.get('startElement')}.{node.get('startConnector')} -> "
+                           f"{node.get('endElement')}.{node.get('endConnector')}: transformations are "
+                           "not supported by this reader")
+        connections.append(Connection(f"{node.get('startElement')}.{node.get('startConnector')}",
+                                      f"{node.get('endElement')}.{node.get('endConnector')}"))
+    indicators, time_events = [], []
+    for annotation in system_node.findall(f"{{{SSD}}}Annotations/{{{SSC}}}Annotation"):
+        if annotation.get("type") == ANNOTATION_TYPE:
+            found, sources = _events(annotation, set(by_name))
+            indicators += found
+            time_events += sources
+    experiment = _experiment(root)
     system = System(instances=instances, connections=connections, indicators=indicators, time_events=time_events)
     return SspSystem(system, experiment, root.get("name"), list(dict.fromkeys(set_names)), folder)
 
