@@ -13,6 +13,7 @@ from contact_plant_physics import (
     gap,
     initial_state,
     parameter_errors,
+    step_errors,
 )
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -112,10 +113,20 @@ class ContactPlant(Fmi2Slave):
             self.log(f"{self.instance_name}: communication step {step_size!r} at t = {current_time}; "
                      "allowed: a finite step >= 0", Fmi2Status.error)
             return False
+        params = self._parameters()
+        errors = step_errors(params, step_size)
+        if errors:
+            self.log(f"{self.instance_name}: step from t = {current_time}: {'; '.join(errors)}", Fmi2Status.error)
+            return False
         try:
-            self._state, changes = advance(self._state, self.Q, step_size, self._parameters())
+            self._state, changes = advance(self._state, self.Q, step_size, params)
         except RuntimeError as error:
             self.log(f"{self.instance_name}: step from t = {current_time}: {error}", Fmi2Status.error)
+            return False
+        except (ArithmeticError, ValueError) as error:  # overflow in the closed forms: name the parameters
+            self.log(f"{self.instance_name}: step from t = {current_time} failed numerically ({error}) with "
+                     f"m = {params.m!r}, k = {params.k!r}, c = {params.c!r}, delta = {params.delta!r}, "
+                     f"Q = {self.Q!r}", Fmi2Status.error)
             return False
         for change in changes:
             self.log(f"{change.kind} at t = {current_time + change.time!r}", Fmi2Status.ok, "logEvents")

@@ -31,6 +31,8 @@ from scipy.optimize import brentq
 
 ROOT_TIME_TOLERANCE = 1e-14  # absolute, s: brentq's xtol; with its rtol the located instant is good to ~1e-13 s
 MAX_MODE_CHANGES_PER_STEP = 10_000
+MAX_HALF_PERIODS_PER_STEP = 1e5  # of the contact oscillation, each a candidate zero of the force (step_errors)
+MAX_RATE = 1e200  # k/m [1/s^2]; (c/2m)^2 too: beyond, the closed forms' squares overflow (parameter_errors)
 EPSILON = sys.float_info.epsilon
 
 
@@ -87,7 +89,25 @@ def parameter_errors(params: PlantParameters) -> list[str]:
             errors.append(f"{name} = {value!r} is not finite; allowed: {allowed}")
         elif not is_valid(value):
             errors.append(f"{name} = {value!r} is out of range; allowed: {allowed}")
+    if not errors:
+        rate, damping = params.k / params.m, params.c / (2.0 * params.m)
+        if not (rate < MAX_RATE and damping < math.sqrt(MAX_RATE)):
+            errors.append(f"k = {params.k!r}, c = {params.c!r} with m = {params.m!r} give k/m = {rate!r} and "
+                          f"c/2m = {damping!r}, where the contact's closed-form solution overflows; allowed: "
+                          f"k/m < {MAX_RATE:g} 1/s^2 and c/2m < {math.sqrt(MAX_RATE):g} 1/s")
     return errors
+
+
+def step_errors(params: PlantParameters, step: float) -> list[str]:
+    """Why a communication step of this size cannot be integrated (empty when it can): the contact mode's
+    oscillation is followed zero by zero, so a step may span at most MAX_HALF_PERIODS_PER_STEP of them."""
+    omega_d = math.sqrt(max(Oscillator.of(params).omega_d_squared, 0.0))
+    half_periods = omega_d * step / math.pi
+    if half_periods > MAX_HALF_PERIODS_PER_STEP:
+        return [f"a step of {step!r} s spans {half_periods:.3g} half-periods of the contact oscillation "
+                f"({omega_d:.3g} rad/s with m = {params.m!r}, k = {params.k!r}, c = {params.c!r}); "
+                f"allowed: at most {MAX_HALF_PERIODS_PER_STEP:g}: a smaller step or a softer k"]
+    return []
 
 
 def relaxation_rate(params: PlantParameters) -> float | None:
