@@ -23,6 +23,7 @@ import numpy as np
 
 from harness import reference
 from harness.master import Master
+from harness.outputs import save_figure, write_json
 from harness.scenario import approach_and_touch_system
 
 SCENARIO = "fig6"
@@ -263,10 +264,10 @@ def plot(results: dict, path: Path) -> Path:
                    f"{results['machine']}", fontsize=9)
     axis.grid(True, which="both", alpha=0.3)
     axis.legend(fontsize=8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    try:
+        return save_figure(figure, path, dpi=110)
+    finally:
+        plt.close(figure)
 
 
 def register_cli(subparsers) -> None:
@@ -281,8 +282,7 @@ def run_bench_cli(args, parser) -> int:
     results = run(quick=args.quick)
     print(json.dumps(results["summary"], indent=2))
     if args.output:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps(results, indent=2))
+        write_json(args.output, results)
         print(f"wrote {args.output}")
     if args.plot:
         print(f"wrote {plot(results, args.plot)}")

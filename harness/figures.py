@@ -10,6 +10,7 @@ import numpy as np
 from harness import reference
 from harness.design import design_table
 from harness.master import Master
+from harness.outputs import write_text
 from harness.plots import plot_approach_and_touch
 from harness.scenario import approach_and_touch_system
 
@@ -60,7 +61,7 @@ def write_figures(outdir: Path) -> list[Path]:
                                                f"{title}; co-simulation (solid), reference (dashed)",
                                                reference=reference_with_rate(name)))
     table = outdir / "table1.md"
-    table.write_text(table_markdown())
+    write_text(table, table_markdown())
     written.append(table)
     return written
 

@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from harness.outputs import save_figure  # noqa: E402
+
 
 def bumper_rate(values: np.ndarray, k: float, c: float) -> np.ndarray:
     """dx2/dt: -v in contact; the massless bumper's relaxation -(k/c) x2 apart (0 with c = 0)."""
@@ -55,8 +57,7 @@ def plot_approach_and_touch(result, path: Path | str, title: str = "", reference
     axes[1].axhline(Fd, color="k", lw=0.6, ls=":")
     axes[-1].set_xlabel("time [s]  (red: state events, green: time events)")
     figure.suptitle(title or "approach and touch")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    try:
+        return save_figure(figure, Path(path), dpi=110)
+    finally:
+        plt.close(figure)

@@ -38,6 +38,8 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
+from harness.outputs import write_text
+
 SCENARIOS = ("fig2", "fig3", "fig4", "fig5", "fig6")
 COLUMNS = ("time", "x1", "x2", "v", "Fc", "Q")
 UNITS = {"time": "s", "x1": "m", "x2": "m", "v": "m/s", "Fc": "N", "Q": "N"}
@@ -564,8 +566,7 @@ def write_references(folder=DEFAULT_FOLDER) -> list[Path]:
         for suffix, text in ((".csv", trace_csv_text(scenario_trace(name))),
                              (".json", metadata_json_text(scenario_metadata(name)))):
             path = folder / f"{name}{suffix}"
-            with open(path, "w", encoding="utf-8", newline="\n") as handle:
-                handle.write(text)
+            write_text(path, text)
             written.append(path)
     return written
 
