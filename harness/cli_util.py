@@ -6,11 +6,13 @@ import argparse
 import math
 
 
-def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None = None) -> dict[str, float]:
+def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None = None,
+                       booleans: bool = False) -> dict[str, float]:
     """Turn ``["m", "1", "k", "100"]`` into ``{"m": 1.0, "k": 100.0}``.
 
     ``allowed`` maps the accepted names to a short description; an unknown name, a missing value or a
-    value that is not a finite number raises ``argparse.ArgumentTypeError`` naming it.
+    value that is not a finite number raises ``argparse.ArgumentTypeError`` naming it.  With ``booleans``
+    the words ``true`` and ``false`` are accepted too (as True and False).
     """
     tokens = tokens or []
     if len(tokens) % 2:
@@ -22,6 +24,9 @@ def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None 
         if allowed is not None and name not in allowed:
             known = ", ".join(sorted(allowed))
             raise argparse.ArgumentTypeError(f"unknown start value {name!r}; allowed names: {known}")
+        if booleans and text.lower() in ("true", "false"):
+            values[name] = text.lower() == "true"
+            continue
         try:
             value = float(text)
         except ValueError:

@@ -23,8 +23,10 @@ no location, like the masters this one is compared with.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import shutil
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -44,14 +46,28 @@ from harness.fmi_log import FmiLog
 # build_fmu.py from picking up a copy without binaries (it would then build FMUs that cannot run).
 
 MAX_EVENTS_AT_ONE_INSTANT = 20
+MAX_STEPS = 10_000_000  # communication steps a run may take, by default (Master(max_steps=...), --max-steps)
+HANG_GRACE_SECONDS = 2.0  # how long a stop request waits for an FMU call to return before escalating
 
 
 class MasterError(RuntimeError):
-    """A co-simulation that cannot go on; ``result`` holds what was recorded until then (may be None)."""
+    """A co-simulation that cannot go on; ``result`` holds what was recorded until then (may be None);
+    ``stopped_by`` is the reason given to ``Master.request_stop`` (e.g. "SIGINT") or "timeout", if that is
+    why the run stopped."""
 
-    def __init__(self, message: str, result: SimulationResult | None = None):
+    def __init__(self, message: str, result: SimulationResult | None = None, stopped_by: str | None = None):
         super().__init__(message)
         self.result = result
+        self.stopped_by = stopped_by
+
+
+class StartValueError(MasterError, ValueError):
+    """A start value that does not fit its variable (a non-integer for an Integer, ...); nothing has run."""
+
+
+class _Interrupted(BaseException):
+    """Raised asynchronously in the simulating thread by the watchdog, inside an FMU call that does not
+    return (PythonFMU runs the slave's Python code in that thread, where it can be raised)."""
 
 
 @dataclass(frozen=True)
@@ -158,6 +174,54 @@ def _split(qualified: str) -> tuple[str, str]:
     if not dot:
         raise ValueError(f"{qualified!r} must be written instance.variable")
     return instance, variable
+
+
+INT32 = (-2**31, 2**31 - 1)
+
+# What the master is doing when it calls FMUs for all instances at once (for the watchdog's messages).
+_EXCHANGE = (None, "the exchange of outputs to inputs (fmi2Get/fmi2Set)")
+_SAVE = (None, "fmi2GetFMUstate")
+_RESTORE = (None, "fmi2SetFMUstate")
+_FREE = (None, "fmi2FreeFMUstate")
+_RECORD = (None, "reading the outputs to record them (fmi2Get)")
+
+
+def _describe(activity: tuple) -> str:
+    """An activity (instance or None, call[, t, h]) as words."""
+    name, call, *step = activity
+    if step:
+        call = f"{call}(t={step[0]!r}, h={step[1]!r})"
+    return f"the master was in {call}" if name is None else f"instance {name!r} was in {call}"
+
+
+def _typed_start_value(kind: str, value):
+    """``value`` as a start value of an FMI variable of type ``kind``, or None if it does not fit."""
+    if kind in ("Integer", "Enumeration"):
+        if isinstance(value, bool):
+            return None
+        try:
+            number = float(value) if not isinstance(value, int) else value
+        except (TypeError, ValueError):
+            return None
+        if isinstance(number, float) and not (math.isfinite(number) and number.is_integer()):
+            return None
+        number = int(number)
+        return number if INT32[0] <= number <= INT32[1] else None
+    if kind == "Boolean":
+        if isinstance(value, str):
+            return {"true": True, "false": False, "1": True, "0": False}.get(value.strip().lower())
+        if isinstance(value, (bool, int, float)) and value in (0, 1):
+            return bool(value)
+        return None
+    if kind == "Real":
+        if isinstance(value, bool):
+            return None
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            return None
+        return number if math.isfinite(number) else None
+    return value
 
 
 class _Slave:
@@ -287,17 +351,141 @@ class _Slave:
 
 
 class Master:
+    """The co-simulation master; see the module docstring.
+
+    ``max_steps`` bounds the number of communication steps a run may take on its grid, checked before it
+    starts (``ValueError`` with the number).  ``timeout`` (seconds of wall-clock time, None: no limit) stops
+    a run that takes longer: at the next point between FMU calls, with a ``MasterError`` whose ``result``
+    holds the rows recorded so far (``complete=False``) and whose message names the FMU call that was
+    running.  ``request_stop(reason)`` (thread- and signal-safe) stops a run the same way.  An FMU call
+    that does not return within ``HANG_GRACE_SECONDS`` after such a stop is interrupted where Python can do
+    it: an exception is raised in the simulating thread, which stops a PythonFMU slave's Python code (the
+    FMU then reports an error, and the run ends with the stop's message).  A call blocked in native code
+    cannot be interrupted from Python: after a second grace period ``on_hang(error)`` is called from the
+    watchdog thread with the ``MasterError`` (partial result included), and the simulating thread stays
+    blocked; the CLI's ``on_hang`` writes the partial result and ends the process.
+    """
+
     def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False,
-                 profile: bool = False):
+                 profile: bool = False, timeout: float | None = None, max_steps: int = MAX_STEPS,
+                 on_hang=None):
         if not (math.isfinite(step) and step > 0):
             raise ValueError(f"step = {step!r}; allowed: a finite communication step > 0 s")
         if not (math.isfinite(tolerance) and tolerance > 0):
             raise ValueError(f"tolerance = {tolerance!r}; allowed: a finite event-time tolerance > 0 s")
+        if not fixed_step and not tolerance < step:
+            raise ValueError(f"tolerance = {tolerance!r} s is not smaller than the step = {step!r} s: events "
+                             "could not be located within a step; allowed: a tolerance < step")
+        if timeout is not None and not (math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"timeout = {timeout!r}; allowed: a finite number of seconds > 0, or None")
+        if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+            raise ValueError(f"max_steps = {max_steps!r}; allowed: an integer >= 1")
         self.system = system
         self.step = step
         self.tolerance = tolerance
         self.fixed_step = fixed_step
         self.profile = profile  # measure the time spent inside FMU calls (Statistics.fmu_seconds)
+        self.timeout = timeout
+        self.max_steps = max_steps
+        self.on_hang = on_hang
+        self.slaves: dict[str, _Slave] = {}
+        self.rows: list[tuple] = []
+        self._activity = None  # (instance, FMU call) while inside one, else None; read by the watchdog
+        self._stop_reason: str | None = None
+        self._stop_message: str | None = None
+        self._watch_lock = threading.RLock()
+        self._seq = 0  # counts FMU calls entered, so that the watchdog can tell one call from the next
+        self._running = False
+        self._timers: list[threading.Timer] = []
+
+    def steps_needed(self, start_time: float, stop_time: float) -> float:
+        """The number of communication steps on the grid from ``start_time`` to ``stop_time`` (a float: it
+        may be too large for any run, up to infinity)."""
+        ratio = (stop_time - start_time) / self.step
+        return float(max(1, math.ceil(ratio - 1e-9))) if math.isfinite(ratio) else math.inf
+
+    def check_run(self, start_time: float, stop_time: float) -> None:
+        """``ValueError`` for a run that could not proceed: non-finite times, a stop before the start, a
+        step below the resolution of the times, or more than ``max_steps`` communication steps."""
+        if not (math.isfinite(start_time) and math.isfinite(stop_time) and stop_time > start_time):
+            raise ValueError(f"stop time {stop_time!r} must be finite and after the start time {start_time!r}")
+        if stop_time + self.step == stop_time or start_time + self.step == start_time:
+            raise ValueError(f"step = {self.step!r} s is below the resolution of the times {start_time!r} to "
+                             f"{stop_time!r} s (adding it changes nothing)")
+        steps = self.steps_needed(start_time, stop_time)
+        if steps > self.max_steps:
+            raise ValueError(f"a run from {start_time!r} to {stop_time!r} s with step {self.step!r} s takes "
+                             f"{steps:.6g} communication steps, above the limit of {self.max_steps} (raise it with "
+                             "max_steps, on the command line --max-steps)")
+
+    # --- stopping ---------------------------------------------------------------------------------------
+
+    def request_stop(self, reason: str = "stop requested") -> None:
+        """Stop the running simulation at the next point between FMU calls (safe to call from a signal
+        handler or another thread; a no-op when no run is going on)."""
+        with self._watch_lock:
+            if not self._running or self._stop_reason is not None:
+                return
+            self._stop_reason = reason
+            self._stop_message = self._describe_stop(reason)
+            self._start_timer(HANG_GRACE_SECONDS, self._escalate, self._activity, self._seq, 1)
+
+    def _describe_stop(self, reason: str) -> str:
+        what = f"timeout of {self.timeout!r} s exceeded" if reason == "timeout" else f"stopped by {reason}"
+        activity = self._activity
+        return what if activity is None else f"{what} while {_describe(activity)}"
+
+    def _start_timer(self, seconds: float, action, *args) -> None:
+        timer = threading.Timer(seconds, action, args)
+        timer.daemon = True
+        self._timers.append(timer)
+        timer.start()
+
+    def _expire(self) -> None:
+        self.request_stop("timeout")
+
+    def _escalate(self, activity, seq: int, attempt: int) -> None:
+        """The stop was requested ``HANG_GRACE_SECONDS`` ago; if the same FMU call is still running, interrupt
+        it (first attempt) or give up on it (second)."""
+        with self._watch_lock:
+            if not self._running or activity is None or self._activity is not activity or self._seq != seq:
+                return
+            if attempt == 1:
+                self._stop_message += f" (the call did not return within {HANG_GRACE_SECONDS:g} s of the stop)"
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self._thread), ctypes.py_object(_Interrupted))
+                self._interrupted = True
+                self._start_timer(HANG_GRACE_SECONDS, self._escalate, activity, seq, 2)
+                return
+            message = (f"{self._stop_message}; it could not be interrupted and had still not returned "
+                       f"{2 * HANG_GRACE_SECONDS:g} s after the stop")
+            error = MasterError(message, self._result(complete=False, error=message), self._stop_reason)
+        if self.on_hang is not None:
+            self.on_hang(error)
+
+    def _begin_watch(self) -> None:
+        with self._watch_lock:
+            self._running = True
+            self._stop_reason = self._stop_message = None
+            self._interrupted = False
+            self._thread = threading.get_ident()
+        if self.timeout is not None:
+            self._start_timer(self.timeout, self._expire)
+
+    def _end_watch(self) -> None:
+        with self._watch_lock:
+            self._running = False
+            for timer in self._timers:
+                timer.cancel()
+            self._timers = []
+            if self._interrupted:  # an interruption raised but not yet delivered must not escape
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self._thread), None)
+
+    def remove_extracted(self) -> None:
+        """Remove the folders the FMUs were extracted to (the libraries stay loaded; on Linux that is fine)."""
+        for slave in list(self.slaves.values()):
+            folder = getattr(slave, "unzip_dir", None)
+            if folder:
+                shutil.rmtree(folder, ignore_errors=True)
 
     # --- set-up ---------------------------------------------------------------------------------------
 
@@ -375,7 +563,7 @@ class Master:
             self._call(slave, "enter initialization mode", lambda s: s.slave.enterInitializationMode())
         for spec in self.system.instances:
             slave = self.slaves[spec.name]
-            for name, value in spec.start_values.items():
+            for name, value in self._start_values[spec.name].items():
                 self._call(slave, f"setting start value {name} = {value!r}",
                            lambda s, name=name, value=value: s.set(name, value))
         bound_targets = {_split(b.target)[0] for b in self.system.bindings}
@@ -392,14 +580,28 @@ class Master:
     # --- the loop -------------------------------------------------------------------------------------
 
     def simulate(self, start_time: float = 0.0, stop_time: float = 1.0) -> SimulationResult:
-        if not (math.isfinite(start_time) and math.isfinite(stop_time) and stop_time > start_time):
-            raise ValueError(f"stop time {stop_time!r} must be finite and after the start time {start_time!r}")
+        self.check_run(start_time, stop_time)
         self.slaves = {}
         self.stats = Statistics({})
         self.rows: list[tuple] = []
         self.parameters = {}
+        self._activity = None
+        self._begin_watch()
         try:
+            try:
+                return self._simulate(start_time, stop_time)
+            finally:
+                self._end_watch()
+        except _Interrupted:  # delivered outside an FMU call
+            message = self._stop_message or "interrupted"
+            raise MasterError(message, self._result(complete=False, error=message), self._stop_reason) from None
+
+    def _simulate(self, start_time: float, stop_time: float) -> SimulationResult:
+        try:
+            self._enter((None, "loading and instantiating the FMUs"))
             self._load()
+            self._activity = None
+            self._check_start_values()
             self.stats = Statistics({name: 0 for name in self.slaves})
             self._initialize(start_time, stop_time)
             self.parameters = self._parameter_values()
@@ -408,9 +610,13 @@ class Master:
             started = time.perf_counter()
             self._run(start_time, stop_time)
             self.stats.loop_seconds = time.perf_counter() - started
+        except StartValueError:
+            raise
         except MasterError as error:
-            raise MasterError(str(error), self._result(complete=False, error=str(error))) from None
+            message = self._stop_message if self._stop_reason is not None else str(error)
+            raise MasterError(message, self._result(complete=False, error=message), self._stop_reason) from None
         finally:
+            self._activity = None
             for slave in self.slaves.values():
                 self.stats.do_step_calls[slave.name] = slave.do_step_calls
                 if self.profile:
@@ -425,6 +631,31 @@ class Master:
                 shutil.rmtree(slave.unzip_dir, ignore_errors=True)
         return self._result(complete=True)
 
+    def _check_start_values(self) -> None:
+        """Every start value converted to its variable's type, or a ``StartValueError`` naming it: an
+        Integer or Enumeration takes a whole number in the 32-bit range, a Boolean 0, 1, true or false, a
+        Real a finite number."""
+        self._start_values = {}
+        for spec in self.system.instances:
+            slave = self.slaves[spec.name]
+            typed = self._start_values[spec.name] = {}
+            for name, value in spec.start_values.items():
+                kind = slave.variable(name).type
+                converted = _typed_start_value(kind, value)
+                if converted is None:
+                    allowed = {"Integer": "a whole number from -2147483648 to 2147483647",
+                               "Enumeration": "a whole number from -2147483648 to 2147483647",
+                               "Boolean": "0, 1, true or false", "Real": "a finite number"}.get(kind, "?")
+                    raise StartValueError(f"start value {spec.name}.{name} = {value!r}: {spec.name}.{name} is "
+                                          f"{'an' if kind[0] in 'AEIOU' else 'a'} {kind}; allowed: {allowed}")
+                typed[name] = converted
+
+    def _check_stop(self, t: float) -> None:
+        if self._stop_reason is not None:
+            message = self._stop_message or f"stopped by {self._stop_reason}"
+            self._stop_message = f"{message}; stopped at t = {t!r} s"
+            raise MasterError(self._stop_message)
+
     def _run(self, start: float, stop: float) -> None:
         h = self.step
         t = start
@@ -433,7 +664,13 @@ class Master:
         self._exchange()
         indicator_values = self._indicator_values()
         self._record(t)
+        step_limit = 2 * self.max_steps + 1000  # grid steps plus the steps cut at events
         while t < stop - 1e-12 * max(1.0, abs(stop)):
+            if self._stop_reason is not None:
+                self._check_stop(t)
+            if self.stats.steps > step_limit:
+                raise MasterError(f"the run has taken {self.stats.steps} communication steps by t = {t!r} s, "
+                                  f"more than twice max_steps = {self.max_steps}: events cut the steps too often")
             grid_next = min(start + (n + 1) * h, stop)
             target, firing = grid_next, []
             if not self.fixed_step:
@@ -537,29 +774,41 @@ class Master:
 
     # --- helpers --------------------------------------------------------------------------------------
 
+    def _enter(self, activity: tuple) -> None:
+        self._activity = activity
+        self._seq += 1
+
     def _call(self, slave: _Slave, what: str, action):
+        self._enter((slave.name, what))
         try:
             return action(slave)
         except FMICallException as error:
             raise self._failure(slave, what, error) from None
+        finally:
+            self._activity = None
 
     def _failure(self, slave: _Slave, what: str, error: FMICallException) -> MasterError:
         """The error to stop with: the failed call and everything the FMU logged worse than OK."""
         slave.failed_fatally = getattr(error, "status", None) == 4
-        told = [str(m) for m in self.log.problems(slave.name)]
+        told = [" ".join(str(m).split()) for m in self.log.problems(slave.name)]  # one line
         detail = ("; FMU log: " + " | ".join(told)) if told else " (the FMU logged no message)"
         return MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {error}{detail}")
 
     def _step_all(self, t: float, h: float) -> None:
         for slave in self.slaves.values():
+            self._activity = (slave.name, "doStep", t, h)
+            self._seq += 1
             try:
                 slave.do_step(t, h)
             except FMICallException as error:
                 raise self._failure(slave, f"doStep(t={t!r}, h={h!r})", error) from None
+        self._activity = None
 
     def _exchange(self) -> None:
+        self._enter(_EXCHANGE)
         for read, write in self._transfers:
             write(read())
+        self._activity = None
 
     def _indicator_values(self) -> list[float]:
         """Every indicator's value minus its level, after the exchange (outputs consistent with inputs)."""
@@ -573,19 +822,27 @@ class Master:
         return None
 
     def _save_states(self) -> list:
-        return [slave.slave.getFMUstate() for slave in self.slaves.values()]
+        self._enter(_SAVE)
+        saved = [slave.slave.getFMUstate() for slave in self.slaves.values()]
+        self._activity = None
+        return saved
 
     def _restore_states(self, saved: list) -> None:
+        self._enter(_RESTORE)
         for slave, state in zip(self.slaves.values(), saved):
             slave.slave.setFMUstate(state)
+        self._activity = None
 
     def _free_states(self, saved: list) -> None:
+        self._enter(_FREE)
         for slave, state in zip(self.slaves.values(), saved):
             slave.slave.freeFMUstate(state)
+        self._activity = None
 
     def _record(self, t: float, held: set[str] = frozenset()) -> None:
         """Append a row; the outputs of the instances in ``held`` are those of the previous row (at their time
         event an FMU's outputs jump, and the left limit is what it held over the step)."""
+        self._enter(_RECORD)
         row = [t]
         previous = self.rows[-1] if held and self.rows else None
         for slave in self.slaves.values():
@@ -594,6 +851,7 @@ class Master:
                 row.extend(previous[start:start + len(slave.outputs)])
             else:
                 row.extend(slave.output_row())
+        self._activity = None
         self.rows.append(tuple(row))
 
     def _result(self, complete: bool, error: str | None = None) -> SimulationResult:

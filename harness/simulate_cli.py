@@ -3,17 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
+import os
+import signal
 import sys
 import tempfile
+import threading
 import warnings
 from pathlib import Path
 
-from fmpy.util import write_csv
-
 from harness.cli_util import parse_start_values
-from harness.master import Master, MasterError
+from harness.master import MAX_STEPS, Master, MasterError, StartValueError
+from harness.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path, write_csv, write_json
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
 from harness.ssp import ssp_system
 
@@ -30,6 +31,26 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be >= 1")
+    return value
+
+
 def register_cli(subparsers) -> None:
     parser = subparsers.add_parser(
         "simulate", help="co-simulate plant and controller FMUs, locating contact and switching events",
@@ -41,54 +62,175 @@ def register_cli(subparsers) -> None:
                         help="take the system (FMUs, connections, parameter values, events) from an SSP file, "
                              "e.g. dist/ApproachAndTouch.ssp; --start-values apply on top of the file's values")
     parser.add_argument("--start-values", nargs="+", metavar="NAME VALUE", default=[],
-                        help="e.g. plant.k 120 controller.Qm 12 (instance.variable pairs)")
-    parser.add_argument("--start-time", type=float, default=0.0, help="default 0 s")
-    parser.add_argument("--stop-time", type=float, default=1.0, help="default 1 s")
+                        help="e.g. plant.k 120 controller.Qm 12 (instance.variable pairs; Booleans: 0, 1, "
+                             "true, false)")
+    parser.add_argument("--start-time", type=_finite_float, default=0.0, help="default 0 s")
+    parser.add_argument("--stop-time", type=_finite_float, default=1.0, help="default 1 s")
     parser.add_argument("--step", type=_positive_float, default=1e-2, help="communication step h (default 0.01 s)")
     parser.add_argument("--tolerance", type=_positive_float, default=1e-10,
-                        help="event-time tolerance (default 1e-10 s)")
+                        help="event-time tolerance, smaller than the step (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
+    parser.add_argument("--max-steps", type=_positive_int, default=MAX_STEPS, metavar="N",
+                        help=f"refuse a run that takes more communication steps (default {MAX_STEPS})")
+    parser.add_argument("--timeout", type=_positive_float, metavar="SECONDS",
+                        help="stop a run that takes longer (wall-clock); what was recorded is written to "
+                             "<output>.incomplete.csv")
     parser.add_argument("--plant-fmu", type=Path, default=PLANT_FMU, help="swap in another plant FMU")
     parser.add_argument("--controller-fmu", type=Path, default=CONTROLLER_FMU, help="swap in another controller FMU")
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help=f"CSV (default {DEFAULT_OUTPUT})")
     parser.add_argument("--stats-json", type=Path, help="write run statistics and located events as JSON")
-    parser.add_argument("--plot", type=Path, help="write the figure (default: the CSV's name with .png)")
+    parser.add_argument("--plot", type=Path, help="write the figure, .png, .pdf or .svg (default: the CSV's name "
+                                                  "with .png)")
     parser.add_argument("--no-plot", action="store_true", help="write no figure")
     parser.set_defaults(func=run_simulate_cli)
+
+
+def _incomplete_path(output: Path) -> Path:
+    return output.with_name(output.stem + ".incomplete.csv")
+
+
+def _check_outputs(args) -> None:
+    """Every output path checked before anything runs (``OutputPathError``, a usage error)."""
+    paths = [(args.output, "--output", None), (_incomplete_path(args.output), "--output (its .incomplete.csv)", None)]
+    if args.stats_json:
+        paths.append((args.stats_json, "--stats-json", None))
+    if not args.no_plot:
+        if args.plot is not None:
+            paths.append((args.plot, "--plot", FIGURE_SUFFIXES))
+        else:
+            paths.append((args.output.with_suffix(".png"), "--output (its figure)", FIGURE_SUFFIXES))
+    seen = {}
+    for path, option, suffixes in paths:
+        check_output_path(path, option, suffixes)
+        key = path.absolute()
+        if key in seen:
+            raise OutputPathError(f"{option} and {seen[key]} are the same file {str(path)!r}")
+        seen[key] = option
+
+
+class _Signals:
+    """SIGINT and SIGTERM during a run: the master is asked to stop at its next safe point.
+
+    The signal is taken from a wakeup pipe by a thread of its own, so that it is seen even while the main
+    thread is inside an FMU call (where Python runs no signal handler)."""
+
+    NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
+
+    def __init__(self):
+        self.received: int | None = None
+        self.master: Master | None = None
+        self._previous = {}
+        self._reader, self._writer = os.pipe()
+        os.set_blocking(self._writer, False)
+        for number in self.NAMES:
+            self._previous[number] = signal.signal(number, lambda *_: None)
+        self._previous_wakeup = signal.set_wakeup_fd(self._writer, warn_on_full_buffer=False)
+        threading.Thread(target=self._listen, daemon=True).start()
+
+    def _listen(self) -> None:
+        while True:
+            try:
+                data = os.read(self._reader, 16)
+            except OSError:
+                return
+            if not data:
+                return
+            for number in data:
+                if number in self.NAMES and self.received is None:
+                    self.received = number
+                    if self.master is not None:
+                        self.master.request_stop(self.NAMES[number])
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + int(self.received)
+
+    def restore(self) -> None:
+        signal.set_wakeup_fd(self._previous_wakeup)
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+        os.close(self._writer)
+
+
+def _write_partial(args, result) -> str:
+    """Write what a stopped run recorded to <output>.incomplete.csv; the line telling the user."""
+    if result is None or not len(result.values):
+        return "nothing was recorded"
+    partial = _incomplete_path(args.output)
+    write_csv(partial, result.values)
+    return (f"the results recorded until then (t = {float(result.values['time'][-1])!r} s) are in {partial} "
+            "(incomplete)")
 
 
 def run_simulate_cli(args, parser) -> int:
     if not args.stop_time > args.start_time:
         parser.error(f"--stop-time {args.stop_time!r} must be after --start-time {args.start_time!r}")
     try:
-        start_values = parse_start_values(args.start_values)
+        _check_outputs(args)
+    except OutputPathError as error:
+        parser.error(str(error))
+    signals = _Signals() if threading.current_thread() is threading.main_thread() else None
+    folders: list[tempfile.TemporaryDirectory] = []  # the SSP's extracted FMUs
+    try:
+        return _run(args, parser, signals, folders)
+    finally:
+        for folder in folders:
+            folder.cleanup()
+        if signals is not None:
+            signals.restore()
+
+
+def _run(args, parser, signals, folders) -> int:
+    try:
+        start_values = parse_start_values(args.start_values, booleans=True)
         if args.ssp is not None:
             if args.plant_fmu != PLANT_FMU or args.controller_fmu != CONTROLLER_FMU:
                 raise ValueError("--plant-fmu and --controller-fmu do not apply with --ssp: the FMUs come from "
                                  "the SSP file")
-            # the FMUs extracted from the SSP live until this function returns (the CLI skips atexit)
-            scratch = tempfile.TemporaryDirectory(prefix="ssp-")  # removed when collected
+            scratch = tempfile.TemporaryDirectory(prefix="ssp-")  # removed when this command ends
+            folders.append(scratch)
             system = ssp_system(args.ssp, start_values, args.strategy, extract_to=scratch.name)
         else:
             system = approach_and_touch_system(4 if args.strategy is None else args.strategy, start_values,
                                                args.plant_fmu, args.controller_fmu)
+        master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
+                        timeout=args.timeout, max_steps=args.max_steps)
+        master.check_run(args.start_time, args.stop_time)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
-    strategy = next((int(i.start_values["strategy"]) for i in system.instances
-                     if i.name == "controller" and "strategy" in i.start_values), args.strategy)
-    master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step)
+    def hang(error: MasterError) -> None:
+        """An FMU call that never returns: write what was recorded, clean up and end the process."""
+        code = signals.exit_code if signals is not None and signals.received is not None else 1
+        print(f"error: {error}", file=sys.stderr)
+        try:
+            print(_write_partial(args, error.result), file=sys.stderr)
+        finally:
+            master.remove_extracted()
+            for folder in folders:
+                folder.cleanup()
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
+
+    master.on_hang = hang
+    if signals is not None:
+        signals.master = master
+        if signals.received is not None:  # a signal before the run started
+            print(f"stopped by {signals.NAMES[signals.received]} before the run started", file=sys.stderr)
+            return signals.exit_code
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             result = master.simulate(args.start_time, args.stop_time)
+        except StartValueError as error:
+            parser.error(str(error))
         except MasterError as error:
+            told = _write_partial(args, error.result)
+            if error.stopped_by in ("SIGINT", "SIGTERM"):
+                print(f"{error}; {told}", file=sys.stderr)
+                return signals.exit_code
             print(f"error: {error}", file=sys.stderr)
-            if error.result is not None and len(error.result.values):
-                partial = args.output.with_name(args.output.stem + ".incomplete.csv")
-                partial.parent.mkdir(parents=True, exist_ok=True)
-                write_csv(str(partial), error.result.values)
-                print(f"the results recorded until the failure (t = {error.result.values['time'][-1]!r} s) "
-                      f"are in {partial} (incomplete)", file=sys.stderr)
+            print(told, file=sys.stderr)
             return 1
     for warning in caught:
         print(f"warning: {warning.message}", file=sys.stderr)
@@ -96,8 +238,7 @@ def run_simulate_cli(args, parser) -> int:
         if message.status > 0:
             print(f"FMU log: {message}", file=sys.stderr)
 
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    write_csv(str(args.output), result.values)
+    write_csv(args.output, result.values)
     stats = result.statistics
     print(f"wrote {args.output} ({len(result.values)} rows, {args.start_time} to {args.stop_time} s, "
           f"h = {args.step} s, {'fixed step' if args.fixed_step else 'event location'})")
@@ -109,12 +250,13 @@ def run_simulate_cli(args, parser) -> int:
         what = {1: "rising", -1: "falling", 0: "switch"}[event.direction]
         print(f"  {event.kind} event at t = {event.time:.12f} s: {event.indicator} ({what})")
     if args.stats_json:
-        args.stats_json.parent.mkdir(parents=True, exist_ok=True)
-        args.stats_json.write_text(json.dumps({**stats.as_dict(), "parameters": result.parameters}, indent=2))
+        write_json(args.stats_json, {**stats.as_dict(), "parameters": result.parameters})
         print(f"wrote {args.stats_json}")
     if not args.no_plot:
         from harness.plots import plot_approach_and_touch
 
+        strategy = next((int(i.start_values["strategy"]) for i in system.instances
+                         if i.name == "controller" and "strategy" in i.start_values), args.strategy)
         figure = args.plot or args.output.with_suffix(".png")
         mode = "fixed step" if args.fixed_step else "event location"
         title = f"strategy {strategy}, h = {args.step} s, {mode}"
