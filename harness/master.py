@@ -396,6 +396,7 @@ class Master:
         self._watch_lock = threading.RLock()
         self._seq = 0  # counts FMU calls entered, so that the watchdog can tell one call from the next
         self._running = False
+        self._pending_stop: str | None = None
         self._timers: list[threading.Timer] = []
 
     def steps_needed(self, start_time: float, stop_time: float) -> float:
@@ -409,22 +410,25 @@ class Master:
         step below the resolution of the times, or more than ``max_steps`` communication steps."""
         if not (math.isfinite(start_time) and math.isfinite(stop_time) and stop_time > start_time):
             raise ValueError(f"stop time {stop_time!r} must be finite and after the start time {start_time!r}")
-        if stop_time + self.step == stop_time or start_time + self.step == start_time:
-            raise ValueError(f"step = {self.step!r} s is below the resolution of the times {start_time!r} to "
-                             f"{stop_time!r} s (adding it changes nothing)")
         steps = self.steps_needed(start_time, stop_time)
         if steps > self.max_steps:
             raise ValueError(f"a run from {start_time!r} to {stop_time!r} s with step {self.step!r} s takes "
                              f"{steps:.6g} communication steps, above the limit of {self.max_steps} (raise it with "
                              "max_steps, on the command line --max-steps)")
+        if stop_time + self.step == stop_time or start_time + self.step == start_time:
+            raise ValueError(f"step = {self.step!r} s is below the resolution of the times {start_time!r} to "
+                             f"{stop_time!r} s (adding it changes nothing)")
 
     # --- stopping ---------------------------------------------------------------------------------------
 
     def request_stop(self, reason: str = "stop requested") -> None:
         """Stop the running simulation at the next point between FMU calls (safe to call from a signal
-        handler or another thread; a no-op when no run is going on)."""
+        handler or another thread).  Requested while no run is going on, it stops the next run at once."""
         with self._watch_lock:
-            if not self._running or self._stop_reason is not None:
+            if not self._running:
+                self._pending_stop = reason
+                return
+            if self._stop_reason is not None:
                 return
             self._stop_reason = reason
             self._stop_message = self._describe_stop(reason)
@@ -468,6 +472,9 @@ class Master:
             self._stop_reason = self._stop_message = None
             self._interrupted = False
             self._thread = threading.get_ident()
+            pending, self._pending_stop = self._pending_stop, None
+            if pending is not None:
+                self._stop_reason, self._stop_message = pending, self._describe_stop(pending)
         if self.timeout is not None:
             self._start_timer(self.timeout, self._expire)
 
