@@ -157,7 +157,10 @@ def _write_partial(args, result) -> str:
     if result is None or not len(result.values):
         return "nothing was recorded"
     partial = _incomplete_path(args.output)
-    write_csv(partial, result.values)
+    try:
+        write_csv(partial, result.values)
+    except OSError as error:
+        return f"the results recorded until then could not be written to {partial}: {error}"
     return (f"the results recorded until then (t = {float(result.values['time'][-1])!r} s) are in {partial} "
             "(incomplete)")
 
@@ -198,6 +201,7 @@ def _run(args, parser, signals, folders) -> int:
         master.check_run(args.start_time, args.stop_time)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
+
     def hang(error: MasterError) -> None:
         """An FMU call that never returns: write what was recorded, clean up and end the process."""
         code = signals.exit_code if signals is not None and signals.received is not None else 1
@@ -238,6 +242,17 @@ def _run(args, parser, signals, folders) -> int:
         if message.status > 0:
             print(f"FMU log: {message}", file=sys.stderr)
 
+    strategy = next((int(i.start_values["strategy"]) for i in system.instances
+                     if i.name == "controller" and "strategy" in i.start_values), args.strategy)
+    try:
+        _write_outputs(args, result, strategy)
+    except OSError as error:  # e.g. a full disk: the target keeps what it held before
+        print(f"error: cannot write the results: {error}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _write_outputs(args, result, strategy) -> None:
     write_csv(args.output, result.values)
     stats = result.statistics
     print(f"wrote {args.output} ({len(result.values)} rows, {args.start_time} to {args.stop_time} s, "
@@ -255,10 +270,7 @@ def _run(args, parser, signals, folders) -> int:
     if not args.no_plot:
         from harness.plots import plot_approach_and_touch
 
-        strategy = next((int(i.start_values["strategy"]) for i in system.instances
-                         if i.name == "controller" and "strategy" in i.start_values), args.strategy)
         figure = args.plot or args.output.with_suffix(".png")
         mode = "fixed step" if args.fixed_step else "event location"
         title = f"strategy {strategy}, h = {args.step} s, {mode}"
         print(f"wrote {plot_approach_and_touch(result, figure, title)}")
-    return 0
