@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 import zipfile
 from dataclasses import replace
@@ -399,14 +400,23 @@ def test_a_slow_run_stops_at_the_timeout_with_what_it_recorded(hanging_plant):
 def test_a_doStep_looping_in_python_is_interrupted_and_named(hanging_plant, monkeypatch):
     monkeypatch.setattr(master_module, "HANG_GRACE_SECONDS", 0.3)
     master = Master(hanging_system(hanging_plant, hang_mode=1, hang_time=0.3), step=0.01, timeout=2.0)
-    started = time.perf_counter()
-    with pytest.raises(MasterError) as caught:
-        master.simulate(0.0, 1.0)
-    assert time.perf_counter() - started < 8.0
-    message = str(caught.value)
+    outcome = []
+
+    def run():  # in a thread of its own, so that the test fails instead of hanging if nothing interrupts it
+        try:
+            master.simulate(0.0, 1.0)
+        except MasterError as error:
+            outcome.append(error)
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(timeout=15.0)
+    assert not worker.is_alive(), "the doStep that loops in Python was not interrupted"
+    assert len(outcome) == 1
+    message = str(outcome[0])
     assert "timeout of 2.0 s exceeded while instance 'plant' was in doStep(t=0.3" in message
     assert "did not return within 0.3 s" in message
-    assert caught.value.result.values["time"][-1] == pytest.approx(0.3)
+    assert outcome[0].result.values["time"][-1] == pytest.approx(0.3)
     # the master is usable again afterwards
     assert Master(approach_and_touch_system(2), step=0.01).simulate(0.0, 0.2).complete
 
