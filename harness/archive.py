@@ -18,10 +18,10 @@ archive, the member and the limit.
 
 The default limits (200 MiB per member, 1 GiB in total, 10 000 members, ratio 200) are far above the
 FMUs of this project (about 0.3 MB) and generous for real FMUs with large binaries or resources.  Raise
-them with the ``limits`` argument or, for every archive opened with the default limits (the CLI's SSP files, and FMUs extracted with
-``extract_archive``),
-with the environment variables ``HARNESS_ARCHIVE_MAX_MEMBER_BYTES``, ``HARNESS_ARCHIVE_MAX_TOTAL_BYTES``,
-``HARNESS_ARCHIVE_MAX_MEMBERS`` and ``HARNESS_ARCHIVE_MAX_RATIO``.
+them with the ``limits`` argument or, for every archive opened with the default limits (the CLI's SSP
+files, and FMUs extracted with ``extract_archive``), with the environment variables
+``HARNESS_ARCHIVE_MAX_MEMBER_BYTES``, ``HARNESS_ARCHIVE_MAX_TOTAL_BYTES``, ``HARNESS_ARCHIVE_MAX_MEMBERS``
+and ``HARNESS_ARCHIVE_MAX_RATIO``.
 """
 
 from __future__ import annotations
