@@ -45,4 +45,7 @@ if __name__ == "__main__":
         status = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
         if isinstance(stop.code, str):
             print(stop.code, file=sys.stderr)
+    except KeyboardInterrupt:  # Ctrl-C outside a run (simulate handles it during one)
+        print("interrupted", file=sys.stderr)
+        status = 130
     exit_without_finalization(status)

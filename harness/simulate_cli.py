@@ -133,7 +133,8 @@ class _Signals:
                 data = os.read(self._reader, 16)
             except OSError:
                 return
-            if not data:
+            if not data:  # restore() closed the other end
+                os.close(self._reader)
                 return
             for number in data:
                 if number in self.NAMES and self.received is None:

@@ -41,6 +41,7 @@ from lxml import etree
 
 from harness.archive import ArchiveError, Limits, SafeArchive, normalised_name
 from harness.master import Connection, EventIndicator, Instance, ParameterBinding, System
+from harness.outputs import atomic_path
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -218,9 +219,7 @@ def write_ssp(path: Path | str, system: System, experiment: Experiment = Experim
     """Write ``system`` as an SSP 1.0 package: SystemStructure.ssd and the FMUs under resources/."""
     text, resources = system_structure(system, experiment, **ssd_options)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(path.name + ".partial")
-    with zipfile.ZipFile(partial, "w") as archive:
+    with atomic_path(path) as partial, zipfile.ZipFile(partial, "w") as archive:
         entry = zipfile.ZipInfo(SSD_NAME, date_time=_ZIP_DATE)
         entry.compress_type = zipfile.ZIP_DEFLATED
         entry.external_attr = 0o644 << 16
@@ -230,7 +229,6 @@ def write_ssp(path: Path | str, system: System, experiment: Experiment = Experim
             entry.compress_type = zipfile.ZIP_STORED  # an FMU is compressed already
             entry.external_attr = 0o644 << 16
             archive.writestr(entry, Path(fmu).read_bytes())
-    partial.replace(path)
     return path
 
 
