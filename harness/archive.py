@@ -28,7 +28,9 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import stat
+import tempfile
 import zipfile
 from dataclasses import dataclass, fields
 from pathlib import Path, PurePosixPath
@@ -268,10 +270,19 @@ class SafeArchive:
         self.close()
 
 
-def extract_archive(path: Path | str, dest: Path | str, limits: Limits | None = None,
+def extract_archive(path: Path | str, dest: Path | str | None, limits: Limits | None = None,
                     kind: str = "archive") -> Path:
     """Extract the untrusted zip archive ``path`` into the folder ``dest`` with every check of this module;
-    ``limits`` defaults to ``Limits.from_environment()``.  Returns ``dest``.  On an ``ArchiveError`` what was
-    already written stays in ``dest``: extract into a fresh folder and remove it on failure."""
-    with SafeArchive(path, limits, kind) as archive:
-        return archive.extract(dest)
+    ``limits`` defaults to ``Limits.from_environment()``.  Returns ``dest``.  With ``dest=None`` a new
+    temporary folder is made (the caller removes it), and removed again if the extraction fails; a ``dest``
+    given keeps what was written before a failure: give a fresh folder and remove it then."""
+    created = dest is None
+    if created:
+        dest = tempfile.mkdtemp(prefix="fmu-" if kind == "FMU" else "archive-")
+    try:
+        with SafeArchive(path, limits, kind) as archive:
+            return archive.extract(dest)
+    except BaseException:
+        if created:
+            shutil.rmtree(dest, ignore_errors=True)
+        raise

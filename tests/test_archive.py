@@ -3,6 +3,7 @@
 import stat
 import struct
 import zipfile
+from pathlib import Path
 
 import pytest
 
@@ -153,6 +154,20 @@ def test_limits_from_the_environment():
     for bad in ("-1", "abc", "0", "1.5"):
         with pytest.raises(ArchiveError, match="HARNESS_ARCHIVE_MAX_MEMBERS"):
             Limits.from_environment({"HARNESS_ARCHIVE_MAX_MEMBERS": bad})
+
+
+def test_a_temporary_folder_is_made_and_removed_on_failure(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    good = make_zip(tmp_path / "good.zip", [("a.txt", b"a")])
+    dest = extract_archive(good, None, kind="FMU")
+    assert Path(dest).parent == tmp_path and Path(dest).name.startswith("fmu-")
+    assert (Path(dest) / "a.txt").read_bytes() == b"a"
+    bad = make_zip(tmp_path / "bad.zip", [("a.txt", b"a"), ("b.bin", bytes(2 << 20))])
+    with pytest.raises(ArchiveError):
+        extract_archive(bad, None, Limits(member_bytes=1 << 20))
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["good.zip", "bad.zip", Path(dest).name])
 
 
 def test_normalised_names():
