@@ -515,3 +515,25 @@ def test_a_signal_while_an_fmu_hangs_in_native_code_still_ends_the_process(tmp_p
     assert "stopped by SIGTERM while instance 'plant' was in doStep(t=0.1" in stderr
     assert (tmp_path / "r.incomplete.csv").exists()
     assert list(scratch.iterdir()) == []
+
+
+# --- the plant's own limits (pure functions) ------------------------------------------------------------
+
+
+def test_the_plant_refuses_rates_that_overflow_and_steps_it_cannot_follow():
+    from harness.fmu_sources import model_module
+
+    physics = model_module("contact_plant_physics")
+    paper = physics.PlantParameters()
+    assert physics.parameter_errors(paper) == [] and physics.step_errors(paper, 1.0) == []
+    for params in (physics.PlantParameters(k=1e308), physics.PlantParameters(m=1e-300),
+                   physics.PlantParameters(c=1e150)):
+        (message,) = physics.parameter_errors(params)
+        assert "overflows" in message and f"k = {params.k!r}" in message and f"m = {params.m!r}" in message
+    stiff = physics.PlantParameters(k=1e30)
+    assert physics.parameter_errors(stiff) == []
+    (message,) = physics.step_errors(stiff, 0.01)
+    assert "3.18e+12 half-periods" in message and "k = 1e+30" in message
+    assert physics.step_errors(stiff, 1e-12) == []  # a step it can follow
+    overdamped = physics.PlantParameters(k=1e30, c=1e20)  # no oscillation at all
+    assert physics.step_errors(overdamped, 0.01) == []
