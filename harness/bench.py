@@ -25,6 +25,7 @@ import numpy as np
 
 from harness import reference
 from harness.master import Master
+from harness.outputs import save_figure, write_json
 from harness.scenario import approach_and_touch_system
 
 SCENARIO = "fig6"
@@ -318,10 +319,10 @@ def plot(results: dict, path: Path) -> Path:
     axis.set_title(f"work-precision, {results.get('scenario', '')}\n{machine}", fontsize=9)
     axis.grid(True, which="both", alpha=0.3)
     axis.legend(fontsize=8, loc="center right")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    try:
+        return save_figure(figure, path, dpi=110)
+    finally:
+        plt.close(figure)
 
 
 def register_cli(subparsers) -> None:
@@ -349,8 +350,7 @@ def run_bench_cli(args, parser) -> int:
     print()
     print(summary_table(results))
     if args.output:
-        args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps(results, indent=2))
+        write_json(args.output, results)
         print(f"wrote {args.output}")
     if args.plot:
         print(f"wrote {plot(results, args.plot)}")

@@ -10,6 +10,7 @@ import numpy as np
 from harness import reference
 from harness.design import design_table
 from harness.master import Master
+from harness.outputs import write_text
 from harness.plots import plot_approach_and_touch
 from harness.scenario import approach_and_touch_system
 
@@ -92,7 +93,7 @@ def write_figures(outdir: Path, names: list[str] | None = None) -> list[Path]:
                                                reference=reference_with_rate(name, stop),
                                                time_from_contact=name != "fig2", marks=marks, graze=graze))
     table = outdir / "table1.md"
-    table.write_text(table_markdown())
+    write_text(table, table_markdown())
     written.append(table)
     return written
 

@@ -27,6 +27,8 @@ _LIMIT_OFFSET = 1e-12  # [s] the two sides of a mode change inside a step are dr
 COSIM_COLOR, REFERENCE_COLOR = "tab:blue", "tab:orange"
 STATE_COLOR, TIME_COLOR, CONTACT_COLOR, MARK_COLOR = "tab:red", "tab:green", "black", "tab:purple"
 
+from harness.outputs import save_figure  # noqa: E402
+
 
 @dataclass
 class DenseTrace:
@@ -189,11 +191,10 @@ def plot_approach_and_touch(
         axis.tick_params(labelbottom=False)
     q_axis.set_xlabel(r"$t$ [s], from contact" if shift else r"$t$ [s]")
     figure.suptitle(title or "approach and touch")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
-    return path
+    try:
+        return save_figure(figure, Path(path), dpi=110)
+    finally:
+        plt.close(figure)
 
 
 def _graze_inset(axis, time, Fc, reference, shift: float, graze: float, smallest: float | None,

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
+
+from fmpy import read_model_description
 
 from harness.master import Connection, EventIndicator, Instance, ParameterBinding, System
 
@@ -12,6 +15,24 @@ CONTROLLER_FMU = DIST / "BangBangController.fmu"
 
 # The paper's Figs. 3-6: delta = 0.1 m, the block starts at x1 = 0 with the strategy's approach velocity.
 DEFAULT_START_VALUES = {"plant.x1_start": 0.0, "plant.delta": 0.1}
+
+
+def _declares(fmu: Path | str, variable: str) -> bool:
+    """Whether the FMU file declares ``variable`` (a plant of the user's may have no ``event_time``)."""
+    path = Path(fmu)
+    try:
+        status = path.stat()
+    except OSError:
+        return False  # the master names the missing file
+    return variable in _variable_names(str(path.resolve()), status.st_mtime_ns, status.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _variable_names(path: str, mtime_ns: int, size: int) -> frozenset[str]:
+    try:
+        return frozenset(v.name for v in read_model_description(path).modelVariables)
+    except Exception:  # noqa: BLE001 - not a readable FMU: the master says so when it loads it
+        return frozenset()
 
 
 def approach_and_touch_system(
@@ -51,6 +72,6 @@ def approach_and_touch_system(
         connections=[Connection("plant.Fc", "controller.Fc"), Connection("controller.Q", "plant.Q")],
         indicators=indicators,
         time_events=["controller.next_event_time"],
-        event_hints=["plant.event_time"],
+        event_hints=["plant.event_time"] if _declares(plant_fmu, "event_time") else [],
         bindings=bindings,
     )

@@ -657,7 +657,7 @@ def sweep(source, values: list[dict], measure, settings: Settings = Settings(), 
         from tqdm import tqdm
 
         bar = tqdm(total=len(values), initial=len(values) - len(todo), unit="scenario", smoothing=0.1,
-                   dynamic_ncols=True)
+                   dynamic_ncols=True, disable=None)  # None: a bar on a terminal only, not in a log
 
     def on_result(result: ChunkResult) -> None:
         table.add(result.rows)
