@@ -264,7 +264,7 @@ def test_simulate_contact_matches_the_papers_closed_forms():
 def test_grazing_minimum_is_zero_to_round_off():
     d = design(4, **PAPER)
     t = np.linspace(d.t1, d.t2, 20001)
-    Fc = bangbang_design.simulate_contact(d.levels, d.switch_times, d.v_approach, 1.0, 100.0, 2.0, t)[2]
+    Fc = np.asarray(bangbang_design.simulate_contact(d.levels, d.switch_times, d.v_approach, 1.0, 100.0, 2.0, t)[2])
     assert -1e-9 * PAPER["Qm"] <= Fc.min() <= 1e-6  # the sampled minimum sits on the exact zero
     assert abs(t[np.argmin(Fc)] - d.t_graze) <= 2 * (t[1] - t[0])
 

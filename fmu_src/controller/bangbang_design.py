@@ -16,10 +16,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-from scipy.optimize import brentq
+from bangbang_roots import brent_root
 
-_ROOT_RTOL = 1e-14  # brentq's relative tolerance (its floor is 4 eps)
+_ROOT_RTOL = 1e-14  # relative tolerance of the roots (the floor is 4 eps)
 _CHECK_RTOL = 1e-9  # verification tolerance relative to the force / length / velocity scale
 
 
@@ -77,21 +76,31 @@ class _Contact:
 
 
 def propagate_phase(x0, v0, Q, tau, m, k, c):
-    """Exact state (x2, x2') after time ``tau`` (scalar or array, may be negative) at constant Q.
+    """Exact state (x2, x2') after time ``tau`` (may be negative) at constant Q: two floats, or two lists
+    when ``tau`` is a sequence of times.
 
     Closed form of m x'' + c x' + k x = -Q for 0 <= zeta < 1, starting from (x0, v0) at tau = 0.
     """
+    if _is_sequence(tau):
+        states = [propagate_phase(x0, v0, Q, t, m, k, c) for t in tau]
+        return [x for x, _ in states], [v for _, v in states]
     osc = _Contact(m, k, c)
     sigma, wd, wn = osc.sigma, osc.wd, osc.wn
     x_eq = -Q / k
     y0 = x0 - x_eq
-    tau = np.asarray(tau, dtype=float)
-    decay, cos, sin = np.exp(-sigma * tau), np.cos(wd * tau), np.sin(wd * tau)
+    tau = float(tau)
+    decay, cos, sin = math.exp(-sigma * tau), math.cos(wd * tau), math.sin(wd * tau)
     x = x_eq + decay * (y0 * cos + (v0 + sigma * y0) / wd * sin)
     v = decay * (v0 * cos - (sigma * v0 + wn**2 * y0) / wd * sin)
-    if x.ndim == 0:
-        return float(x), float(v)
     return x, v
+
+
+def _is_sequence(value) -> bool:
+    try:
+        iter(value)
+    except TypeError:
+        return False
+    return True
 
 
 def _phases(levels, switch_times):
@@ -102,7 +111,8 @@ def _phases(levels, switch_times):
 
 
 def simulate_contact(levels, switch_times, v_approach, m, k, c, t):
-    """Exact contact trajectory (x2, x2', Fc) of a schedule at the times ``t`` (from contact, >= 0).
+    """Exact contact trajectory (x2, x2', Fc) of a schedule at the times ``t`` (from contact, >= 0), as
+    three lists.
 
     ``levels`` are the force levels Q in order, ``switch_times`` the instants between them
     (len(levels) == len(switch_times) + 1); the last level holds forever.  The bumper is assumed to
@@ -112,17 +122,18 @@ def simulate_contact(levels, switch_times, v_approach, m, k, c, t):
         raise ValueError(
             f"need one more level than switch times, got {len(levels)} levels and {len(switch_times)} times"
         )
-    t = np.asarray(t, dtype=float)
-    if np.any(t < 0):
-        raise ValueError(f"times must be >= 0 (measured from contact), got min(t)={t.min()!r}")
-    x2, x2dot = np.empty_like(t), np.empty_like(t)
+    t = [float(time) for time in t]
+    if any(time < 0 for time in t):
+        raise ValueError(f"times must be >= 0 (measured from contact), got min(t)={min(t)!r}")
+    x2, x2dot = [math.nan] * len(t), [math.nan] * len(t)
     x0, v0 = 0.0, -float(v_approach)
     for Q, start, end in _phases(levels, switch_times):
-        in_phase = (t >= start) & (t < end)
-        x2[in_phase], x2dot[in_phase] = propagate_phase(x0, v0, Q, t[in_phase] - start, m, k, c)
+        for i, time in enumerate(t):
+            if start <= time < end:
+                x2[i], x2dot[i] = propagate_phase(x0, v0, Q, time - start, m, k, c)
         if math.isfinite(end):
             x0, v0 = propagate_phase(x0, v0, Q, end - start, m, k, c)
-    return x2, x2dot, -k * x2 - c * x2dot
+    return x2, x2dot, [-k * x - c * v for x, v in zip(x2, x2dot)]
 
 
 def _first_zero(P: float, S: float) -> float:
@@ -150,11 +161,10 @@ def minimum_contact_force(x0, v0, Q, duration, m, k, c):
     if math.isfinite(theta):
         n_extrema = 2 if not math.isfinite(duration) else int((duration * wd - theta) // math.pi) + 1
         candidates += [tau for n in range(max(n_extrema, 0)) if (tau := (theta + n * math.pi) / wd) < duration]
-    taus = np.array(candidates)
-    x, v = propagate_phase(x0, v0, Q, taus, m, k, c)
-    forces = -k * x - c * v
-    best = int(np.argmin(forces))
-    return float(forces[best]), float(taus[best])
+    x, v = propagate_phase(x0, v0, Q, candidates, m, k, c)
+    forces = [-k * xi - c * vi for xi, vi in zip(x, v)]
+    best = min(range(len(forces)), key=forces.__getitem__)
+    return forces[best], candidates[best]
 
 
 def verify_schedule(levels, switch_times, v_approach, m, k, c, Fd):
@@ -228,7 +238,7 @@ def _approach_for_braking_depth(depth, osc, Qm):
     half, upper = math.pi / osc.wd, min(math.pi / osc.wd, 1.0 / osc.wn)
     while height(upper) < 0.0 and upper < half:
         upper = min(2.0 * upper, half)
-    t1 = brentq(height, 0.0, upper, xtol=1e-300, rtol=_ROOT_RTOL)
+    t1 = brent_root(height, 0.0, upper, xtol=1e-300, rtol=_ROOT_RTOL)
     return -propagate_phase(depth, 0.0, -Qm, -t1, m, k, c)[1], t1
 
 
@@ -267,7 +277,7 @@ def _design_four_steps(osc, Fd, Qm):
         x, v, stop = time_to_stop(tau)
         return propagate_phase(x, v, -Qm, stop, m, k, c)[0] - x2d
 
-    tau2 = brentq(stop_height_error, half, 2.0 * half, xtol=1e-300, rtol=_ROOT_RTOL)
+    tau2 = brent_root(stop_height_error, half, 2.0 * half, xtol=1e-300, rtol=_ROOT_RTOL)
     t2 = t1 + tau2
     return v_a, t1, t1 + tau_graze, t2, t2 + time_to_stop(tau2)[2]
 

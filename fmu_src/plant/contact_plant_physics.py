@@ -27,9 +27,9 @@ import math
 import sys
 from dataclasses import dataclass, replace
 
-from scipy.optimize import brentq
+from contact_plant_roots import brent_root
 
-ROOT_TIME_TOLERANCE = 1e-14  # absolute, s: brentq's xtol; with its rtol the located instant is good to ~1e-13 s
+ROOT_TIME_TOLERANCE = 1e-14  # absolute, s; with the 4 eps relative tolerance the located instant is good to ~1e-13 s
 MAX_MODE_CHANGES_PER_STEP = 10_000
 EPSILON = sys.float_info.epsilon
 
@@ -297,7 +297,7 @@ def _free_gap_extrema(state: PlantState, Q: float, params: PlantParameters, t_en
         if f_lo == 0.0 and lo > 0.0:
             zeros.append(lo)
         elif f_lo * f_hi < 0.0:
-            zeros.append(brentq(gap_rate, lo, hi, xtol=ROOT_TIME_TOLERANCE))
+            zeros.append(brent_root(gap_rate, lo, hi, ROOT_TIME_TOLERANCE))
     return [t for t in zeros if 0.0 < t < t_end]
 
 
@@ -331,7 +331,7 @@ def _next_contact_onset(state: PlantState, Q: float, t_end: float, params: Plant
         elif gap_lo > touching_tolerance and gap_hi <= touching_tolerance:
             # reaching the wall: at the end of the piece if it ends within round-off of it (so that a step
             # ending on the touch says "in contact" whatever the rounding), else where the gap vanishes
-            t_touch = hi if gap_hi >= 0.0 else brentq(gap_at, lo, hi, xtol=ROOT_TIME_TOLERANCE)
+            t_touch = hi if gap_hi >= 0.0 else brent_root(gap_at, lo, hi, ROOT_TIME_TOLERANCE)
         else:
             continue
         if contact_closes(free_flight(state, Q, t_touch, params), Q, params):
@@ -372,7 +372,7 @@ def _next_lift_off(state: PlantState, Q: float, t_end: float, params: PlantParam
         if f_lo > 0.0 and f_hi < -params.force_tolerance:  # this dip opens the contact
             if f_end > 0.0:
                 return None, min(smallest, f_lo, f_end)  # ... after the end of the step
-            return brentq(force_at, lo, min(hi, t_end), xtol=ROOT_TIME_TOLERANCE), min(smallest, 0.0)
+            return brent_root(force_at, lo, min(hi, t_end), ROOT_TIME_TOLERANCE), min(smallest, 0.0)
         smallest = min(smallest, f_lo, f_end)
     return None, smallest
 
