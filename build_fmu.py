@@ -41,8 +41,9 @@ class Model:
 
 
 MODELS = (
-    Model("ContactPlant", "plant", ("contact_plant_physics",)),
-    Model("BangBangController", "controller", ("bangbang_design", "bangbang_schedule")),
+    Model("ContactPlant", "plant", ("contact_plant_physics", "contact_plant_pythonfmu", "contact_plant_roots")),
+    Model("BangBangController", "controller",
+          ("bangbang_design", "bangbang_pythonfmu", "bangbang_roots", "bangbang_schedule")),
 )
 
 

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
-from harness import bench, design, figures, reference, simulate_cli
+from harness import bench, design, exitcheck, figures, reference, simulate_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,6 +16,7 @@ def build_parser() -> argparse.ArgumentParser:
     reference.register_cli(commands)
     figures.register_cli(commands)
     bench.register_cli(commands)
+    exitcheck.register_cli(commands)
     return parser
 
 
@@ -26,18 +26,6 @@ def main(argv: list[str] | None = None) -> int:
     return int(args.func(args, parser) or 0)
 
 
-def exit_without_finalization(code: int) -> None:
-    """End the process without Python's interpreter finalization.
-
-    With PythonFMU FMUs loaded, finalization sometimes corrupts the heap (glibc aborts, exit status 134,
-    in about 1 of 12 runs measured here), after every result has been written. Every file is closed and
-    both streams are flushed before this is called, so nothing is lost by skipping it.
-    """
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
-
-
 if __name__ == "__main__":
     try:
         status = main()
@@ -45,4 +33,4 @@ if __name__ == "__main__":
         status = stop.code if isinstance(stop.code, int) else (0 if stop.code is None else 1)
         if isinstance(stop.code, str):
             print(stop.code, file=sys.stderr)
-    exit_without_finalization(status)
+    sys.exit(status)

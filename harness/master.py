@@ -142,15 +142,26 @@ class SimulationResult:
 
 
 def release(slave: FMU2Slave) -> None:
-    """fmi2Terminate and fmi2FreeInstance, leaving the shared library loaded.
-
-    FMPy's ``freeInstance`` also unloads the library; unloading one PythonFMU library while others that
-    share the embedded Python interpreter stay loaded now and then corrupts the heap at process exit.
-    """
+    """fmi2Terminate and fmi2FreeInstance, then ``release_exit_guard``; the library stays loaded."""
     try:
         slave.terminate()
     finally:
         slave.fmi2FreeInstance(slave.component)
+        release_exit_guard(slave)
+
+
+def release_exit_guard(slave: FMU2Slave) -> None:
+    """Empty the static ``PyState`` pointer of a PythonFMU 0.7.0 binary (other FMUs: nothing to do).
+
+    Such a library is never unloaded, and at process exit that pointer is freed by one destructor and then
+    written by another (README, Known limits); calling the exported ``finalizePythonInterpreter`` now leaves
+    both with nothing to do.  In a Python process it only deletes PythonFMU's idle guard object (the
+    interpreter is Python's own); the library's next instantiation makes a new one.
+    """
+    release_guard = getattr(slave.dll, "finalizePythonInterpreter", None)
+    if release_guard is not None:
+        release_guard.restype = None
+        release_guard()
 
 
 def _split(qualified: str) -> tuple[str, str]:
@@ -421,6 +432,8 @@ class Master:
                         release(slave.slave)
                     except Exception:  # noqa: BLE001 - an instance that failed may refuse to terminate
                         pass
+                else:
+                    release_exit_guard(slave.slave)
                 # the library stays loaded (see release); on Linux its files can go
                 shutil.rmtree(slave.unzip_dir, ignore_errors=True)
         return self._result(complete=True)

@@ -25,22 +25,3 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
     """Every model of build_fmu.MODELS built from the current sources (not dist/)."""
     dest = tmp_path_factory.mktemp("fmus")
     return {model.name: build_fmu.build(model, dest) for model in build_fmu.MODELS}
-
-
-_exit_status = 0
-
-
-def pytest_sessionfinish(session, exitstatus):
-    global _exit_status
-    _exit_status = int(exitstatus)
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_unconfigure(config):
-    """After the report: end the process without Python's finalization, which with PythonFMU libraries
-    loaded sometimes aborts on a corrupted heap (exit status 134) although every test has passed."""
-    import os
-
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(_exit_status)

@@ -10,12 +10,10 @@ the plant one communication step after that.  Asserted, for strategy 2 in every 
 final contact force within 1 % of Fd.  Reported (printed, not asserted to 1e-8): how far each host's trace
 is from the closed-form reference (tests/reference), and when the contact was seen and the braking applied.
 
-Every host runs in a Python process of its own (this file run as a script), which ends without teardown:
-FMPy, libcosim and ecos unload the FMU libraries when they free them, and unloading a PythonFMU library
-corrupts the heap now and then (seen here once in about a hundred FMPy runs: glibc's "corrupted
-double-linked list", exit status -6; see README, Numerical decisions).  FMPy's SSP runner gets harness.master's remedy
-(free the instance, keep the library); libcosim's and ecos's objects are simply never destroyed.  The FMUs
-run inside the host's process, with this venv's numpy and scipy.
+Every host runs in a Python process of its own (this file run as a script), which saves its trace and ends
+with ``os._exit``: nothing of it is needed after that, and whether processes that load the FMUs exit cleanly
+is what ``tests/test_exit.py`` checks.  The FMUs run inside the host's process and import only the standard
+library.
 """
 
 from __future__ import annotations
@@ -24,10 +22,8 @@ import json
 import math
 import os
 import shutil
-import signal
 import subprocess
 import sys
-import sysconfig
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +36,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from harness import compare, reference  # noqa: E402
+from harness.exitcheck import native_host_environment  # noqa: E402
 from harness.ssp import SSP_FILE, approach_and_touch_ssp, fmpy_parameter_set, load_ssp  # noqa: E402
 
 DIST = ROOT / "dist"
@@ -191,9 +188,9 @@ class Run:
 
 
 def run_host(host: str, out: Path, **arguments) -> Run:
-    """Run ``HOSTS[host](**arguments)`` in a new Python process.  That process saves the trace and ends
-    with ``os._exit``: no teardown, so libcosim and ecos do not unload the FMU libraries (see the module
-    docstring); the folders they extracted the FMUs into are under ``out``'s folder (TMPDIR)."""
+    """Run ``HOSTS[host](**arguments)`` in a new Python process, which saves the trace and ends with
+    ``os._exit`` (see the module docstring); the folders the hosts extract the FMUs into are under
+    ``out``'s folder (TMPDIR)."""
     scratch = out.parent / f"{out.stem}-tmp"
     scratch.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -454,22 +451,13 @@ def test_ecos_runs_the_shipped_ssp(runs, capsys):
     assert result.impacts == 2
 
 
-def native_python_environment() -> dict[str, str]:
-    """What a native (non-Python) host process needs to start these PythonFMU FMUs on Linux."""
-    libpython = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("INSTSONAME")
-    packages = os.pathsep.join(dict.fromkeys([sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]]))
-    return {"LD_PRELOAD": str(libpython), "PYTHONHOME": sys.base_prefix, "PYTHONPATH": packages}
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the ecos program run here is the Linux one")
 def test_the_native_ecos_program_needs_libpython_preloaded(strategy_2_ssp, tmp_path, capsys):
     """ecos's own command-line program is a native host.  The FMUs' binaries call the Python C API but do
-    not link libpython, so the process must have it loaded (LD_PRELOAD; LD_LIBRARY_PATH is not enough), and
-    the interpreter they start must find numpy and scipy (PYTHONPATH, PYTHONHOME).  Without libpython the
-    program dies loading the first FMU.  With it the simulation runs and writes its results, and then, as
-    the FMUs are unloaded, PythonFMU finalizes the interpreter it started, which with numpy and scipy
-    imported dies with SIGSEGV (a PythonFMU FMU without them exits cleanly): the exit status is reported,
-    the results are what is asserted."""
+    not link libpython, so the process must have it loaded (LD_PRELOAD; LD_LIBRARY_PATH is not enough);
+    the FMUs need no packages of that Python (they import only the standard library and ship pythonfmu).
+    Without libpython the program dies loading the first FMU; with it the simulation runs, writes its
+    results and exits with status 0 (``python -m harness exitcheck`` counts the runs)."""
     import ecospy
 
     program = tmp_path / "ecos"
@@ -478,28 +466,27 @@ def test_the_native_ecos_program_needs_libpython_preloaded(strategy_2_ssp, tmp_p
     command = [str(program), "simulate", "--path", str(strategy_2_ssp), "--stepSize", repr(STEP),
                "--stopTime", repr(STOP), "--parameterSet", "strategy2", "--logLevel", "info"]
     environment = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH")}
-    environment["TMPDIR"] = str(tmp_path)  # where ecos extracts the FMUs (left behind by the crash at exit)
+    environment["TMPDIR"] = str(tmp_path)  # where ecos extracts the FMUs
     bare = tmp_path / "bare"
     bare.mkdir()
     without = subprocess.run(command, cwd=bare, env=environment, capture_output=True, text=True, timeout=120)
     assert without.returncode != 0 and not list(bare.glob("*.csv")), without.stdout + without.stderr
 
     started = time.perf_counter()
-    done = subprocess.run(command, cwd=tmp_path, env={**environment, **native_python_environment()},
+    done = subprocess.run(command, cwd=tmp_path, env={**environment, **native_host_environment()},
                           capture_output=True, text=True, timeout=300)
     seconds = time.perf_counter() - started
     log = done.stdout + done.stderr
-    assert done.returncode in (0, -signal.SIGSEGV), log
+    assert done.returncode == 0, log
     assert "100% complete" in log and "Wrote CSV data" in log, log
     (csv,) = tmp_path.glob("*.csv")
     data = np.genfromtxt(csv, delimiter=",", names=True, deletechars="", autostrip=True)
     assert data["time"][-1] == pytest.approx(STOP, abs=1e-9)
     assert data["plant::impacts[INT]"][-1] == 1
     assert data["plant::Fc[REAL]"][-1] == pytest.approx(FD, rel=0.01)
-    status = "0" if done.returncode == 0 else "SIGSEGV in Py_FinalizeEx at exit, after the results"
-    show(capsys, f"ecos program (native host, LD_PRELOAD={native_python_environment()['LD_PRELOAD']}), "
+    show(capsys, f"ecos program (native host, LD_PRELOAD={native_host_environment()['LD_PRELOAD']}), "
                  f"strategy 2: {int(data['plant::impacts[INT]'][-1])} impact(s), final Fc = "
-                 f"{data['plant::Fc[REAL]'][-1]:.6f} N (its CSV has 6 decimals); exit status {status} "
+                 f"{data['plant::Fc[REAL]'][-1]:.6f} N (its CSV has 6 decimals); exit status 0 "
                  f"({seconds:.1f} s)")
 
 

@@ -9,6 +9,7 @@ and then follows the schedule, with switches at t_contact + t_i announced in ``n
 import math
 
 from bangbang_design import design
+from bangbang_pythonfmu import release_interpreter_guard_at_exit
 from bangbang_schedule import Schedule, control_output, switches_passed
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -43,6 +44,7 @@ class BangBangController(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        release_interpreter_guard_at_exit(self.resources, "BangBangController")
         self.strategy = 4
         self.register_variable(Integer("strategy", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed))

@@ -14,6 +14,7 @@ from contact_plant_physics import (
     initial_state,
     parameter_errors,
 )
+from contact_plant_pythonfmu import release_interpreter_guard_at_exit
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
@@ -47,6 +48,7 @@ class ContactPlant(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        release_interpreter_guard_at_exit(self.resources, "ContactPlant")
         for name, (default, _unit, _text) in PARAMETERS.items():
             setattr(self, name, default)
             self.register_variable(
