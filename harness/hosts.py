@@ -4,10 +4,9 @@
 * FMPy's SSP runner (``fmpy.ssp.simulation.simulate_ssp``) on ``dist/ApproachAndTouch.ssp`` with the file's
   parameter values passed as its ``parameter_set`` (it does not apply the SSD's bindings itself).
 
-Both unload the FMU libraries when they free an FMU; unloading PythonFMU libraries corrupts the heap now
-and then, so every libcosim execution is kept alive until the process ends, and FMPy's runner frees its
-instances without unloading (as ``harness.master.release`` does).  ``tests/test_interop.py`` checks these
-hosts' outcomes; this module only runs them for timing.
+FMPy's runner frees its instances through ``harness.master.release`` (which also empties PythonFMU's exit
+guard, see README, Known limits).  ``tests/test_interop.py`` checks these hosts' outcomes; this module only
+runs them for timing.
 """
 
 from __future__ import annotations
@@ -19,8 +18,6 @@ from collections.abc import Callable
 import numpy as np
 
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU
-
-_KEEP_ALIVE: list = []  # libcosim executions, never destroyed (see the module docstring)
 
 
 def libcosim_by_hand(step: float, stop_time: float, strategy: int = 4):
@@ -36,7 +33,6 @@ def libcosim_by_hand(step: float, stop_time: float, strategy: int = 4):
     log_output_level(CosimLogLevel.ERROR)
     steps = round(stop_time / step)
     execution = CosimExecution.from_step_size(step_size=round(step * 1e9))  # nanoseconds
-    _KEEP_ALIVE.append(execution)
     plant = execution.add_local_slave(CosimLocalSlave(fmu_path=str(PLANT_FMU), instance_name="plant"))
     controller = execution.add_local_slave(CosimLocalSlave(fmu_path=str(CONTROLLER_FMU), instance_name="controller"))
     ref = {(slave, v.name.decode()): v.reference for slave in (plant, controller)
@@ -47,7 +43,6 @@ def libcosim_by_hand(step: float, stop_time: float, strategy: int = 4):
     execution.connect_real_variables(plant, ref[plant, "Fc"], controller, ref[controller, "Fc"])
     execution.connect_real_variables(controller, ref[controller, "Q"], plant, ref[plant, "Q"])
     series = CosimObserver.create_time_series(buffer_size=steps + 1)
-    _KEEP_ALIVE.append(series)
     execution.add_observer(series)
     series.start_time_series(plant, ref[plant, "x2"], CosimVariableType.REAL)
     series.start_time_series(plant, ref[plant, "impacts"], CosimVariableType.INTEGER)
