@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+import os
+import sys
+
 import pytest
 
 import build_fmu
@@ -58,3 +61,42 @@ def test_freed_instances_leave_no_slave_object_behind(built_fmus, model):
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split()[-1] == "0", f"{model} instances still alive after fmi2FreeInstance"
+
+
+GUARD_WIRING = """
+import ctypes, json, os, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+name = md.coSimulation.modelIdentifier
+slaves = [FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=name, instanceName=str(i))
+          for i in range(2)]
+for slave in slaves:
+    slave.instantiate()
+guard = next(module for module_name, module in sys.modules.items() if module_name.endswith("_pythonfmu"))
+paths = sorted(guard._registered)
+found = [hasattr(ctypes.CDLL(path, mode=os.RTLD_NOLOAD), "finalizePythonInterpreter") for path in paths]
+print(json.dumps({"paths": paths, "found": found,
+                  "loaded": sorted(os.path.realpath(slave.dll._name) for slave in slaves)}))
+for slave in slaves:
+    slave.terminate()
+    slave.freeInstance()
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the guard is for PythonFMU's Linux binary")
+@pytest.mark.parametrize("model", ["ContactPlant", "BangBangController"])
+def test_in_a_python_host_each_fmu_binary_registers_its_exit_guard(built_fmus, model):
+    """The FMU's own guard (README, Known limits): registered once per loaded binary, for exactly the
+    libraries the host loaded (two instances, two extracted copies), each exporting
+    ``finalizePythonInterpreter``."""
+    import json
+    import subprocess
+
+    done = subprocess.run([sys.executable, "-c", GUARD_WIRING, str(built_fmus[model])],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    wiring = json.loads(done.stdout.strip().splitlines()[-1])
+    assert [os.path.realpath(path) for path in wiring["paths"]] == wiring["loaded"], wiring
+    assert len(wiring["loaded"]) == 2 and all(wiring["found"]), wiring
