@@ -17,6 +17,7 @@ COMMANDS = {
     "figures": ("harness.figures", "write the paper's Figs. 2-6 (PNG) and Table 1 (Markdown)"),
     "bench": ("harness.bench", "work-precision benchmark of the masters"),
     "sweep": ("harness.sweep_cli", "parameter sweeps and robustness maps over many co-simulations"),
+    "exitcheck": ("harness.exitcheck", "count clean exits of processes that load the FMUs"),
 }
 
 
@@ -53,18 +54,6 @@ def main(argv: list[str] | None = None) -> int:
         return 141
 
 
-def exit_without_finalization(code: int) -> None:
-    """End the process without Python's interpreter finalization.
-
-    With PythonFMU FMUs loaded, finalization sometimes corrupts the heap (glibc aborts, exit status 134,
-    in about 1 of 12 runs measured here), after every result has been written. Every file is closed and
-    both streams are flushed before this is called, so nothing is lost by skipping it.
-    """
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
-
-
 if __name__ == "__main__":
     try:
         status = main()
@@ -75,4 +64,4 @@ if __name__ == "__main__":
     except KeyboardInterrupt:  # Ctrl-C outside a run (simulate handles it during one)
         print("interrupted", file=sys.stderr)
         status = 130
-    exit_without_finalization(status)
+    sys.exit(status)

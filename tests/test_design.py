@@ -264,7 +264,7 @@ def test_simulate_contact_matches_the_papers_closed_forms():
 def test_grazing_minimum_is_zero_to_round_off():
     d = design(4, **PAPER)
     t = np.linspace(d.t1, d.t2, 20001)
-    Fc = bangbang_design.simulate_contact(d.levels, d.switch_times, d.v_approach, 1.0, 100.0, 2.0, t)[2]
+    Fc = np.asarray(bangbang_design.simulate_contact(d.levels, d.switch_times, d.v_approach, 1.0, 100.0, 2.0, t)[2])
     assert -1e-9 * PAPER["Qm"] <= Fc.min() <= 1e-6  # the sampled minimum sits on the exact zero
     assert abs(t[np.argmin(Fc)] - d.t_graze) <= 2 * (t[1] - t[0])
 
@@ -449,3 +449,14 @@ def test_cli_bad_start_values_exit_2(arguments, named):
     result = run_cli("--start-values", *arguments)
     assert result.returncode == 2
     assert named in result.stderr
+
+
+@pytest.mark.parametrize("k", [1e200, 1e300, 1e308])
+def test_an_extreme_stiffness_is_designed_without_an_exception(k):
+    """The root finder divides as C does: where an interpolation's denominator is 0 it bisects (Python's
+    ZeroDivisionError made the controller FMU fail at initialization with no reason of its own)."""
+    planned = design(4, m=1.0, k=k, c=2.0, Fd=5.0, Qm=10.0)
+    assert planned.feasible
+    # the design scales: v_a / (x2d wn) is a function of zeta (-> 0 here) alone
+    assert planned.v_approach == pytest.approx(design(4, m=1.0, k=1e6, c=0.0, Fd=5.0, Qm=10.0).v_approach
+                                               * math.sqrt(1e6 / k), rel=1e-6)

@@ -15,6 +15,7 @@ from contact_plant_physics import (
     parameter_errors,
     step_errors,
 )
+from contact_plant_pythonfmu import release_interpreter_guard_at_exit
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
@@ -50,6 +51,7 @@ class ContactPlant(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        release_interpreter_guard_at_exit(self.resources, "ContactPlant")
         for name, (default, _unit, _text) in PARAMETERS.items():
             setattr(self, name, default)
             self.register_variable(
