@@ -42,7 +42,7 @@ class Model:
 
 MODELS = (
     Model("ContactPlant", "plant", ("contact_plant_physics",)),
-    Model("BangBangController", "controller", ("bangbang_design", "bangbang_schedule")),
+    Model("BangBangController", "controller", ("bangbang_design", "bangbang_robust", "bangbang_schedule")),
 )
 
 

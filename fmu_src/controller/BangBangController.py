@@ -1,6 +1,8 @@
 """BangBangController: the paper's time-optimal bang-bang computed-torque schedule as an FMI 2.0 CS slave.
 
-At exitInitializationMode it designs its own schedule (``bangbang_design``) from its model of the plant.
+At exitInitializationMode it designs its own schedule from its model of the plant: the paper's
+(``bangbang_design``), or, with bounds on the model error and on late switching, the fastest schedule that
+keeps one impact for every plant and delay within them (``bangbang_robust``; all bounds 0: the paper's).
 Before contact Q = 0 (strategy 0: Q = Fd from the start).  Contact is detected at the communication point
 where the input Fc first exceeds ``contact_threshold``: Q answers at that very point (direct feedthrough)
 and then follows the schedule, with switches at t_contact + t_i announced in ``next_event_time``.
@@ -9,6 +11,7 @@ and then follows the schedule, with switches at t_contact + t_i announced in ``n
 import math
 
 from bangbang_design import design
+from bangbang_robust import Uncertainty, robust_design
 from bangbang_schedule import Schedule, control_output, switches_passed
 from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -20,6 +23,10 @@ PARAMETERS = {  # name: (default, unit, description)
     "Fd": (5.0, "N", "desired contact force"),
     "Qm": (10.0, "N", "saturation of the control force"),
     "contact_threshold": (0.0, "N", "contact is detected when the measured Fc exceeds this"),
+    "uncertainty_m": (0.0, None, "relative half-width of the true mass around m the design must cover"),
+    "uncertainty_k": (0.0, None, "relative half-width of the true stiffness around k the design must cover"),
+    "uncertainty_c": (0.0, None, "relative half-width of the true damping around c the design must cover"),
+    "max_delay": (0.0, "s", "largest delay of a force change at the plant the design must cover"),
 }
 CALCULATED = {
     "v_approach": ("m/s", "largest approach velocity of the strategy (the speed to approach at)"),
@@ -113,11 +120,13 @@ class BangBangController(Fmi2Slave):
                 design(1, self.m, self.k, self.c, self.Fd, self.Qm)  # validates the parameters only
                 self._schedule = Schedule((self.Fd,), (), before_contact=self.Fd)
                 return None
-            self._design = design(self.strategy, self.m, self.k, self.c, self.Fd, self.Qm)
+            bounds = Uncertainty(self.uncertainty_m, self.uncertainty_k, self.uncertainty_c, self.max_delay)
+            self._design = robust_design(self.strategy, self.m, self.k, self.c, self.Fd, self.Qm, bounds)
         except ValueError as error:
             return str(error)
         if not self._design.feasible:
-            return f"strategy {self.strategy} does not exist for these parameters: {self._design.reason}"
+            robust = "" if self._design.uncertainty.is_zero else " and these bounds"
+            return f"strategy {self.strategy} does not exist for these parameters{robust}: {self._design.reason}"
         self._schedule = Schedule(self._design.levels, self._design.switch_times)
         return None
 

@@ -1,0 +1,528 @@
+"""Robust bang-bang design: the fastest approach that stays single-impact under model error and late switching.
+
+The problem.  The controller designs on its model (m, k, c).  The true plant is any (m (1 + e_m), k (1 + e_k),
+c (1 + e_c)) with |e_x| <= u_x (relative half-widths), and each change of the force level reaches the plant
+between 0 and ``max_delay`` (Lambda) late, each change independently, measured from where the schedule puts
+it (the first change at the contact itself).  Wanted: the largest v_a, and switch times measured from the
+contact, such that every plant of the box with every delay pattern keeps Fc >= 0 from the contact to rest
+(the plant opens the contact only below -force_tolerance, so this is one impact); the last level is Fd, so
+a plant that keeps contact settles at Fc = Fd by its damping.
+
+The schedules.  Each strategy keeps the paper's structure and its design condition: on the model, with every
+change assumed Lambda/2 late (the middle of the delay range; the switch times are that much earlier), the
+schedule ends at rest at x2d = -Fd/k at its last switch.  That leaves v_a as the only free parameter:
+
+* 1 step (0, Fd) and 2 steps (-Qm, Fd): no freedom, v_a is the paper's (2 steps: after Lambda/2 without
+  force); the robust design is that schedule if it keeps contact in the worst case, else there is none.
+* 3 steps (-Qm, +Qm, Fd), v2 <= v_a <= v3: braking continues past x2' = 0 until the +Qm phase that follows
+  peaks exactly at x2d (at v3 the braking ends at x2' = 0: the paper's schedule).
+* 4 steps (-Qm, +Qm, -Qm, Fd), v3 <= v_a: braking to x2' = 0, +Qm, then -Qm stopping at x2d (the paper's
+  structure); v_a is limited by the dip of Fc during the +Qm rebound (the paper's graze) in the worst case.
+  Switching the braking off at x2' = 0 gives the rebound its smallest amplitude (the point of the braking
+  spiral nearest to the +Qm equilibrium), so the paper's choice of t1 is kept; a larger graze margin comes
+  from a smaller v_a.
+
+Max-min.  worst(v_a) = min over plants and delays of min_t Fc is computed on the exact piecewise closed
+forms (``propagate_phase``, ``minimum_contact_force``); v_a is the largest root of worst(v_a) = 0 on the
+family's range, found by bisection (worst decreases with v_a: a faster approach compresses deeper).
+
+Where the worst case lies.  Every vertex of the box combined with every vertex of the delay cube
+({0, Lambda} per change) is evaluated; then, from the three worst of them, a coordinate search over the
+interior (each parameter and each delay in turn, on a grid of the whole range and then golden-section
+refinement) looks for a worse interior point.  Why vertices dominate here: the graze depth grows with the
+braking delay and with the approach energy relative to the braking force (larger m, smaller c, larger
+k for the force), each monotone over the box, and the switch delays after the first move the switches
+off the rebound's optimum, which costs amplitude quadratically, so the worst delay is an end of the range.
+The coordinate search and an independent check (tests/test_robust.py: every vertex, and random interior
+plants with random delays, on the plant FMU's own physics) confirm it rather than assume it.  Bisection
+runs on the currently worst scenarios only and repeats the full search at the result until no other
+scenario is worse.
+
+Standard library only (this module ships inside the controller FMU).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+from bangbang_design import design, minimum_contact_force, propagate_phase
+
+_FORCE_RTOL = 1e-12  # worst-case contact force counted as zero, relative to Qm (round-off of the closed forms)
+_VELOCITY_RTOL = 1e-10  # bisection stops at this relative width of v_a
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Relative half-widths of the true plant around the model, and the largest late switch [s]."""
+
+    m: float = 0.0
+    k: float = 0.0
+    c: float = 0.0
+    max_delay: float = 0.0
+
+    @property
+    def is_zero(self) -> bool:
+        return self.m == 0.0 and self.k == 0.0 and self.c == 0.0 and self.max_delay == 0.0
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One true plant and one delay pattern: relative errors of m, k, c and the delay of each change [s]."""
+
+    e_m: float
+    e_k: float
+    e_c: float
+    delays: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class RobustDesign:
+    """A schedule for every plant of the box: ``levels[i]`` from ``switch_times[i-1]`` on (t from contact)."""
+
+    strategy: int
+    v_approach: float
+    switch_times: tuple[float, ...]
+    levels: tuple[float, ...]
+    feasible: bool
+    reason: str | None
+    margin: float  # worst-case minimum contact force over the box and the delays [N]
+    worst: Scenario | None  # where that minimum is reached
+    uncertainty: Uncertainty
+
+    def _switch(self, index):
+        return self.switch_times[index] if index < len(self.switch_times) else None
+
+    @property
+    def t1(self):
+        return self._switch(0)
+
+    @property
+    def t2(self):
+        return self._switch(1)
+
+    @property
+    def t3(self):
+        return self._switch(2)
+
+
+def validate_uncertainty(uncertainty: Uncertainty) -> None:
+    """Raise ValueError naming a bound that is not allowed (half-widths in [0, 1), delay >= 0, finite)."""
+    for name in ("m", "k", "c"):
+        value = getattr(uncertainty, name)
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value < 1.0):
+            raise ValueError(f"uncertainty of {name} must be a relative half-width in [0, 1), got {value!r}")
+    value = uncertainty.max_delay
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"max_delay must be a finite time >= 0 s, got {value!r}")
+
+
+# --- exact contact trajectory under a delay pattern --------------------------------------------------------
+
+
+def level_changes(levels, switch_times, delays):
+    """(instant from contact, new level) of every change as the plant gets it; Q = 0 before contact.
+
+    ``delays`` has one entry per change: the first change is the contact itself (none when the first level
+    is 0, as for 1 step), then one per switch.  The plant always has the newest level that has reached it:
+    a change overtaken by a later one (a short phase and a long delay) is never applied, as in a host whose
+    step passes over two switches."""
+    instants = (0.0, *switch_times)
+    arrivals = []
+    for number, (start, level) in enumerate(zip(instants, levels)):
+        if number == 0 and level == 0.0:
+            continue
+        arrivals.append((start + delays[len(arrivals)], level))
+    changes, overtaken_from = [], math.inf
+    for instant, level in reversed(arrivals):
+        if instant < overtaken_from:
+            changes.append((instant, level))
+            overtaken_from = instant
+    return changes[::-1]
+
+
+def change_count(levels) -> int:
+    return len(levels) - (1 if levels[0] == 0.0 else 0)
+
+
+def minimum_force(levels, switch_times, v_approach, m, k, c, delays):
+    """Exact (min Fc, t at the minimum) of the contact trajectory from contact to rest, the bumper held on
+    the wall (a negative value is where the plant would lift off)."""
+    x, v, t, Q = 0.0, -v_approach, 0.0, 0.0
+    lowest, at = math.inf, 0.0
+    for instant, level in level_changes(levels, switch_times, delays):
+        duration = instant - t
+        if duration > 0.0:
+            force, tau = minimum_contact_force(x, v, Q, duration, m, k, c)
+            if force < lowest:
+                lowest, at = force, t + tau
+            x, v = propagate_phase(x, v, Q, duration, m, k, c)
+        t, Q = instant, level
+    force, tau = minimum_contact_force(x, v, Q, math.inf, m, k, c)
+    if force < lowest:
+        lowest, at = force, t + tau
+    return lowest, at
+
+
+def scenario_force(schedule, v_approach, model, scenario):
+    m, k, c = model
+    plant = (m * (1.0 + scenario.e_m), k * (1.0 + scenario.e_k), c * (1.0 + scenario.e_c))
+    return minimum_force(schedule[0], schedule[1], v_approach, *plant, scenario.delays)[0]
+
+
+# --- one-dimensional helpers ---------------------------------------------------------------------------------
+
+
+def _root(f, lo, hi, f_lo=None, f_hi=None, xtol=0.0):
+    """A root of f in [lo, hi] with f(lo), f(hi) of opposite signs (Illinois; bisection when it stalls)."""
+    f_lo = f(lo) if f_lo is None else f_lo
+    f_hi = f(hi) if f_hi is None else f_hi
+    if f_lo == 0.0:
+        return lo
+    if f_hi == 0.0:
+        return hi
+    if (f_lo > 0.0) == (f_hi > 0.0):
+        raise ValueError(f"no sign change on [{lo!r}, {hi!r}]: f = {f_lo!r}, {f_hi!r}")
+    side = 0
+    for _ in range(200):
+        width = hi - lo
+        if width <= max(xtol, 4.0 * 2.2e-16 * max(abs(lo), abs(hi))):
+            break
+        x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        if not lo < x < hi or side * side > 4:
+            x, side = 0.5 * (lo + hi), 0
+        fx = f(x)
+        if fx == 0.0:
+            return x
+        if (fx > 0.0) == (f_lo > 0.0):
+            lo, f_lo = x, fx
+            f_hi = f_hi * 0.5 if side == -1 else f_hi
+            side = -1 if side >= 0 else side - 1
+        else:
+            hi, f_hi = x, fx
+            f_lo = f_lo * 0.5 if side == 1 else f_lo
+            side = 1 if side <= 0 else side + 1
+    return lo if abs(f_lo) < abs(f_hi) else hi
+
+
+def _damped(m, k, c):
+    sigma = c / (2.0 * m)
+    return sigma, math.sqrt(k / m - sigma * sigma)
+
+
+def _time_to_turn(x, v, Q, m, k, c):
+    """Time > 0 to the next x2' = 0 at constant Q (the next extremum of x2)."""
+    sigma, wd = _damped(m, k, c)
+    y = x + Q / k
+    # x2' = e^(-sigma t) (v cos(wd t) - (sigma v + wn^2 y) / wd sin(wd t))
+    b = (sigma * v + (k / m) * y) / wd
+    theta = math.atan2(v, b) % math.pi
+    return (theta if theta > 1e-15 else math.pi) / wd
+
+
+# --- the schedule families ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Model:
+    m: float
+    k: float
+    c: float
+    Fd: float
+    Qm: float
+    lead: float  # every change is assumed this late (Lambda / 2): the switch times are that much earlier
+
+    @property
+    def x2d(self):
+        return -self.Fd / self.k
+
+    @property
+    def half_period(self):
+        return math.pi / _damped(self.m, self.k, self.c)[1]
+
+    def propagate(self, x, v, Q, tau):
+        return propagate_phase(x, v, Q, tau, self.m, self.k, self.c)
+
+    def braking_start(self, v_a):
+        """State when the braking reaches the model plant (Q = 0 for ``lead`` after contact)."""
+        return self.propagate(0.0, -v_a, 0.0, self.lead) if self.lead > 0.0 else (0.0, -v_a)
+
+    def turn(self, v_a):
+        """(t, x2) of the end of braking at x2' = 0, t from contact."""
+        x, v = self.braking_start(v_a)
+        tau = _time_to_turn(x, v, -self.Qm, self.m, self.k, self.c)
+        return self.lead + tau, self.propagate(x, v, -self.Qm, tau)[0]
+
+    def braked(self, v_a, t):
+        x, v = self.braking_start(v_a)
+        return self.propagate(x, v, -self.Qm, t - self.lead)
+
+    def peak_after_push(self, x, v):
+        """(time to, x2 at) the next maximum of x2 under +Qm from (x, v)."""
+        if v >= 0.0 and abs(v) <= 1e-15 * max(1.0, abs(x)) * math.sqrt(self.k / self.m) and x > -self.Qm / self.k:
+            return 0.0, x
+        tau = _time_to_turn(x, v, self.Qm, self.m, self.k, self.c)
+        xt, _ = self.propagate(x, v, self.Qm, tau)
+        if xt < -self.Qm / self.k:  # that turn is a minimum; the maximum is half a period later
+            tau += self.half_period
+            xt, _ = self.propagate(x, v, self.Qm, tau)
+        return tau, xt
+
+    def switch_times(self, times):
+        return tuple(t - self.lead for t in times)
+
+
+def _two_step_velocity(model: _Model) -> float:
+    def depth_error(v_a):
+        return model.turn(v_a)[1] - model.x2d
+
+    upper = 1.0
+    while depth_error(upper) > 0.0:
+        upper *= 2.0
+    return _root(depth_error, 0.0, upper, f_lo=-model.x2d)
+
+
+def _three_step_top(model: _Model, v2: float) -> float:
+    """v3 of the model: braking to x2' = 0, then the +Qm half period peaks exactly at x2d."""
+
+    def peak_error(v_a):
+        _, depth = model.turn(v_a)
+        return model.peak_after_push(depth, 0.0)[1] - model.x2d
+
+    upper = 2.0 * v2
+    while peak_error(upper) < 0.0:
+        upper *= 1.5
+        if upper > 1e6 * v2:
+            raise ValueError("the +Qm rebound never reaches x2d")
+    return _root(peak_error, v2 * (1.0 + 1e-9), upper)
+
+
+def _three_step_schedule(model: _Model, v_a: float):
+    """(t1, t2) model instants for v2 <= v_a <= v3: braking past the turn until the +Qm peak is at x2d."""
+    t_turn, depth = model.turn(v_a)
+    tiny = 1e-12 * abs(model.x2d)
+    if depth >= model.x2d - tiny:  # v_a <= v2: braking alone stops at x2d, a +Qm phase of zero length
+        return t_turn, t_turn
+
+    def peak_error(t1):
+        x, v = model.braked(v_a, t1)
+        return model.peak_after_push(x, v)[1] - model.x2d
+
+    at_turn = peak_error(t_turn)
+    if at_turn >= -tiny:  # v_a = v3 (to round-off): the paper's t1 at x2' = 0
+        return t_turn, t_turn + model.peak_after_push(depth, 0.0)[0]
+    t_cross = _root(lambda t: model.braked(v_a, t)[0] - model.x2d, t_turn, t_turn + model.half_period)
+    t1 = _root(peak_error, t_turn, t_cross, f_lo=at_turn)
+    return t1, t1 + model.peak_after_push(*model.braked(v_a, t1))[0]
+
+
+def _four_step_schedule(model: _Model, v_a: float):
+    """(t1, t2, t3) model instants for v_a >= v3: braking to x2' = 0, +Qm, then -Qm stopping at x2d;
+    None below v3 (the +Qm rebound does not reach x2d)."""
+    t1, depth = model.turn(v_a)
+    half = model.half_period
+    m, k, c, Qm = model.m, model.k, model.c, model.Qm
+
+    def stop(tau):
+        x, v = model.propagate(depth, 0.0, Qm, tau)
+        if v >= -1e-12 * math.sqrt(k / m) * abs(x - Qm / k):  # at the bottom of the rebound (to round-off)
+            return 0.0, x
+        braking = _time_to_turn(x, v, -Qm, m, k, c)
+        return braking, model.propagate(x, v, -Qm, braking)[0]
+
+    def stop_error(tau):
+        return stop(tau)[1] - model.x2d
+
+    at_peak = model.propagate(depth, 0.0, Qm, half)[0] - model.x2d
+    if at_peak < 0.0:
+        return None
+    tau2 = _root(stop_error, half, 2.0 * half, f_lo=at_peak)
+    return t1, t1 + tau2, t1 + tau2 + stop(tau2)[0]
+
+
+# --- the worst case ------------------------------------------------------------------------------------------
+
+
+def vertex_scenarios(uncertainty: Uncertainty, changes: int) -> list[Scenario]:
+    def ends(half_width):
+        return (-half_width, half_width) if half_width > 0.0 else (0.0,)
+
+    delays = (0.0, uncertainty.max_delay) if uncertainty.max_delay > 0.0 else (0.0,)
+    return [Scenario(e_m, e_k, e_c, pattern)
+            for e_m in ends(uncertainty.m) for e_k in ends(uncertainty.k) for e_c in ends(uncertainty.c)
+            for pattern in itertools.product(delays, repeat=changes)]
+
+
+def _coordinates(scenario: Scenario):
+    return [scenario.e_m, scenario.e_k, scenario.e_c, *scenario.delays]
+
+
+def _scenario(values) -> Scenario:
+    return Scenario(values[0], values[1], values[2], tuple(values[3:]))
+
+
+def _interior_search(evaluate, start: Scenario, start_force: float, uncertainty: Uncertainty):
+    """Coordinate search from ``start`` for a scenario with a smaller contact force (see module docstring)."""
+    bounds = [(-uncertainty.m, uncertainty.m), (-uncertainty.k, uncertainty.k), (-uncertainty.c, uncertainty.c)]
+    bounds += [(0.0, uncertainty.max_delay)] * len(start.delays)
+    point, best = _coordinates(start), start_force
+    for index, (lo, hi) in enumerate(bounds):
+        if hi <= lo:
+            continue
+
+        def along(value, index=index):
+            trial = list(point)
+            trial[index] = value
+            return evaluate(_scenario(trial))
+
+        grid = [lo + (hi - lo) * i / 6.0 for i in range(7)]
+        forces = [along(value) for value in grid]
+        i = min(range(7), key=forces.__getitem__)
+        a, b = grid[max(i - 1, 0)], grid[min(i + 1, 6)]
+        x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
+        f1, f2 = along(x1), along(x2)
+        for _ in range(12):
+            if f1 < f2:
+                b, x2, f2 = x2, x1, f1
+                x1 = b - _GOLDEN * (b - a)
+                f1 = along(x1)
+            else:
+                a, x1, f1 = x1, x2, f2
+                x2 = a + _GOLDEN * (b - a)
+                f2 = along(x2)
+        for value, force in ((grid[i], forces[i]), (x1, f1), (x2, f2)):
+            if force < best:
+                best, point[index] = force, value
+    return _scenario(point), best
+
+
+def worst_case(schedule, v_approach, model_mkc, uncertainty: Uncertainty, interior: bool = True):
+    """(worst minimum contact force, its scenario, the scenarios ranked) over the box and the delays."""
+
+    def evaluate(scenario):
+        return scenario_force(schedule, v_approach, model_mkc, scenario)
+
+    ranked = sorted(((evaluate(s), s) for s in vertex_scenarios(uncertainty, change_count(schedule[0]))),
+                    key=lambda item: item[0])
+    force, scenario = ranked[0]
+    if interior:
+        for start_force, start in ranked[:3]:
+            found, found_force = _interior_search(evaluate, start, start_force, uncertainty)
+            if found_force < force:
+                force, scenario = found_force, found
+        ranked.insert(0, (force, scenario))
+    return force, scenario, ranked
+
+
+# --- the design ------------------------------------------------------------------------------------------------
+
+
+def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: float,
+                  uncertainty: Uncertainty = Uncertainty()) -> RobustDesign:
+    """The fastest ``strategy``-step schedule that keeps contact for every plant and delay of ``uncertainty``.
+
+    All bounds 0: exactly the paper's design (``bangbang_design.design``).  Invalid arguments raise
+    ValueError; a strategy without a robust schedule comes back with feasible=False and the reason.
+    """
+    validate_uncertainty(uncertainty)
+    paper = design(strategy, m, k, c, Fd, Qm)
+    strategy, (m, k, c, Fd, Qm) = int(strategy), map(float, (m, k, c, Fd, Qm))
+    levels = paper.levels
+
+    def result(v_a, schedule, feasible, reason, margin=math.nan, worst=None):
+        return RobustDesign(strategy, v_a, schedule, levels, feasible, reason, margin, worst, uncertainty)
+
+    if uncertainty.is_zero:
+        return result(paper.v_approach, paper.switch_times, paper.feasible, paper.reason,
+                      0.0 if paper.feasible else math.nan)
+    zeta_worst = c * (1 + uncertainty.c) / (2.0 * math.sqrt(k * (1 - uncertainty.k) * m * (1 - uncertainty.m)))
+    if zeta_worst >= 1.0:
+        return result(math.nan, (), False,
+                      f"the box reaches plants that are not underdamped (zeta up to {zeta_worst:.6g} >= 1), "
+                      "outside the scope of these designs (0 <= zeta < 1)")
+    if not paper.feasible and strategy in (1, 2):
+        return result(math.nan, (), False, paper.reason)
+    model = _Model(m, k, c, Fd, Qm, 0.5 * uncertainty.max_delay)
+    mkc = (m, k, c)
+
+    if strategy == 1:
+        family = {paper.v_approach: paper.switch_times}
+    elif strategy == 2:
+        v2 = _two_step_velocity(model)
+        family = {v2: model.switch_times((model.turn(v2)[0],))}
+    else:
+        v2 = _two_step_velocity(model)
+        v3 = _three_step_top(model, v2)
+        family = None
+
+    def schedule_at(v_a):
+        if family is not None:
+            return family[v_a]
+        if strategy == 3:
+            return model.switch_times(_three_step_schedule(model, v_a))
+        times = _four_step_schedule(model, v_a)
+        if times is None and v_a <= v3 * (1.0 + 1e-9):  # at v3 the -Qm phase has zero length (round-off)
+            t1, t2 = _three_step_schedule(model, v_a)
+            times = (t1, t2, t2)
+        return None if times is None else model.switch_times(times)
+
+    def check(v_a, full=True, active=None):
+        times = schedule_at(v_a)
+        if times and times[0] < 0.0:
+            return -math.inf, None, [], times  # the first switch would come before the contact
+        schedule = (levels, times)
+        if active is not None and not full:
+            ranked = sorted(((scenario_force(schedule, v_a, mkc, s), s) for s in active), key=lambda item: item[0])
+            return ranked[0][0], ranked[0][1], ranked, times
+        force, scenario, ranked = worst_case(schedule, v_a, mkc, uncertainty)
+        return force, scenario, ranked, times
+
+    zero = -_FORCE_RTOL * Qm
+    if family is not None:
+        (v_a,) = family
+        force, scenario, _, times = check(v_a)
+        if force >= zero:
+            return result(v_a, times, True, None, force, scenario)
+        return result(v_a, times, False, _lift_off_reason(strategy, v_a, force, scenario), force, scenario)
+
+    if strategy == 3:
+        lo, hi = v2, v3
+    else:
+        lo = v3
+        hi = max(paper.v_approach, v3) if paper.feasible else 2.0 * v3
+        while schedule_at(hi) is None:
+            hi *= 1.25
+    force_lo, scenario_lo, ranked_lo, times_lo = check(lo)
+    if force_lo < zero:
+        return result(math.nan, (), False,
+                      f"even the slowest schedule of the family (v_a = {lo:.6g} m/s) loses contact: "
+                      + _lift_off_reason(strategy, lo, force_lo, scenario_lo), force_lo, scenario_lo)
+    force_hi, scenario_hi, ranked_hi, times_hi = check(hi)
+    if force_hi >= zero:
+        return result(hi, times_hi, True, None, force_hi, scenario_hi)
+    active = [s for _, s in ranked_hi[:4]] + [s for _, s in ranked_lo[:2]]
+    for _ in range(20):
+        while hi - lo > _VELOCITY_RTOL * hi:
+            middle = 0.5 * (lo + hi)
+            if check(middle, full=False, active=active)[0] >= zero:
+                lo = middle
+            else:
+                hi = middle
+        force, scenario, ranked, times = check(lo)
+        if force >= zero:
+            return result(lo, times, True, None, force, scenario)
+        active += [s for _, s in ranked[:2]]
+        hi = lo
+        lo = v3 if strategy == 4 else v2
+    raise RuntimeError("the worst-case search did not settle")  # pragma: no cover - never seen
+
+
+def _lift_off_reason(strategy, v_a, force, scenario):
+    if scenario is None:
+        return f"at v_a = {v_a:.6g} m/s the {strategy}-step schedule would switch before the contact"
+    delays = ", ".join(f"{d:.4g}" for d in scenario.delays)
+    return (f"at v_a = {v_a:.6g} m/s the {strategy}-step schedule lifts off (Fc down to {force:.6g} N) for the "
+            f"plant m, k, c x ({1 + scenario.e_m:.4g}, {1 + scenario.e_k:.4g}, {1 + scenario.e_c:.4g}) with the "
+            f"force changes late by ({delays}) s")
