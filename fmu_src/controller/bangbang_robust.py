@@ -27,7 +27,7 @@ forms (``propagate_phase``, ``minimum_contact_force``); v_a is the largest root 
 family's range, found by bisection (worst decreases with v_a: a faster approach compresses deeper).
 
 Where the worst case lies.  Every vertex of the box combined with every vertex of the delay cube
-({0, Lambda} per change) is evaluated; then, from the three worst of them, a coordinate search over the
+({0, Lambda} per change) is evaluated; then, from the two worst of them, a coordinate search over the
 interior (each parameter and each delay in turn, on a grid of the whole range and then golden-section
 refinement) looks for a worse interior point.  Why vertices dominate here: the graze depth grows with the
 braking delay and with the approach energy relative to the braking force (larger m, smaller c, larger
@@ -342,6 +342,55 @@ def _four_step_schedule(model: _Model, v_a: float):
     return t1, t1 + tau2, t1 + tau2 + stop(tau2)[0]
 
 
+class _Family:
+    """The schedules of one strategy on the model, v_a being the only free parameter (module docstring)."""
+
+    def __init__(self, strategy, model: _Model, v_paper: float):
+        self.strategy, self.model, self.v_paper = strategy, model, v_paper
+        self._v2 = self._v3 = None
+
+    @property
+    def v2(self):
+        if self._v2 is None:
+            self._v2 = _two_step_velocity(self.model)
+        return self._v2
+
+    @property
+    def v3(self):
+        if self._v3 is None:
+            self._v3 = _three_step_top(self.model, self.v2)
+        return self._v3
+
+    def schedule(self, v_a):
+        """Switch times from contact for approach ``v_a``; None where the strategy has no such schedule."""
+        model = self.model
+        if self.strategy == 1:
+            return model.switch_times(design(1, model.m, model.k, model.c, model.Fd, model.Qm).switch_times) \
+                if v_a == self.v_paper else None
+        if self.strategy == 2:
+            return model.switch_times((model.turn(v_a)[0],)) if v_a == self.v2 else None
+        if self.strategy == 3:
+            if not self.v2 <= v_a <= self.v3:
+                return None
+            return model.switch_times(_three_step_schedule(model, v_a))
+        if v_a < self.v3 * (1.0 - 1e-9):
+            return None
+        times = _four_step_schedule(model, v_a)
+        if times is None:  # at v3 the -Qm phase has zero length (round-off)
+            t1, t2 = _three_step_schedule(model, v_a)
+            times = (t1, t2, t2)
+        return model.switch_times(times)
+
+
+def family_schedule(strategy, v_a, m, k, c, Fd, Qm, max_delay=0.0):
+    """The switch times (from contact) ``robust_design`` would give ``strategy`` for approach ``v_a``: on the
+    model, with every change max_delay / 2 late, it ends at rest at x2d.  None outside the family's range
+    (1 and 2 steps: only their one velocity; 3 steps: v2 to v3; 4 steps: from v3 up)."""
+    paper = design(strategy, m, k, c, Fd, Qm)
+    model = _Model(*map(float, (m, k, c, Fd, Qm)), 0.5 * max_delay)
+    return _Family(int(strategy), model, paper.v_approach).schedule(v_a)
+
+
 # --- the worst case ------------------------------------------------------------------------------------------
 
 
@@ -408,7 +457,7 @@ def worst_case(schedule, v_approach, model_mkc, uncertainty: Uncertainty, interi
                     key=lambda item: item[0])
     force, scenario = ranked[0]
     if interior:
-        for start_force, start in ranked[:3]:
+        for start_force, start in ranked[:2]:
             found, found_force = _interior_search(evaluate, start, start_force, uncertainty)
             if found_force < force:
                 force, scenario = found_force, found
@@ -447,28 +496,10 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
     model = _Model(m, k, c, Fd, Qm, 0.5 * uncertainty.max_delay)
     mkc = (m, k, c)
 
-    if strategy == 1:
-        family = {paper.v_approach: paper.switch_times}
-    elif strategy == 2:
-        v2 = _two_step_velocity(model)
-        family = {v2: model.switch_times((model.turn(v2)[0],))}
-    else:
-        v2 = _two_step_velocity(model)
-        v3 = _three_step_top(model, v2)
-        family = None
+    family = _Family(strategy, model, paper.v_approach)
+    schedule_at = family.schedule
 
-    def schedule_at(v_a):
-        if family is not None:
-            return family[v_a]
-        if strategy == 3:
-            return model.switch_times(_three_step_schedule(model, v_a))
-        times = _four_step_schedule(model, v_a)
-        if times is None and v_a <= v3 * (1.0 + 1e-9):  # at v3 the -Qm phase has zero length (round-off)
-            t1, t2 = _three_step_schedule(model, v_a)
-            times = (t1, t2, t2)
-        return None if times is None else model.switch_times(times)
-
-    def check(v_a, full=True, active=None):
+    def check(v_a, full=True, active=None, interior=True):
         times = schedule_at(v_a)
         if times and times[0] < 0.0:
             return -math.inf, None, [], times  # the first switch would come before the contact
@@ -476,30 +507,29 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
         if active is not None and not full:
             ranked = sorted(((scenario_force(schedule, v_a, mkc, s), s) for s in active), key=lambda item: item[0])
             return ranked[0][0], ranked[0][1], ranked, times
-        force, scenario, ranked = worst_case(schedule, v_a, mkc, uncertainty)
+        force, scenario, ranked = worst_case(schedule, v_a, mkc, uncertainty, interior)
         return force, scenario, ranked, times
 
     zero = -_FORCE_RTOL * Qm
-    if family is not None:
-        (v_a,) = family
+    if strategy in (1, 2):
+        v_a = family.v_paper if strategy == 1 else family.v2
         force, scenario, _, times = check(v_a)
         if force >= zero:
             return result(v_a, times, True, None, force, scenario)
         return result(v_a, times, False, _lift_off_reason(strategy, v_a, force, scenario), force, scenario)
 
+    v2, v3 = family.v2, family.v3
     if strategy == 3:
         lo, hi = v2, v3
     else:
         lo = v3
         hi = max(paper.v_approach, v3) if paper.feasible else 2.0 * v3
-        while schedule_at(hi) is None:
-            hi *= 1.25
-    force_lo, scenario_lo, ranked_lo, times_lo = check(lo)
+    force_lo, scenario_lo, ranked_lo, times_lo = check(lo, interior=False)
     if force_lo < zero:
         return result(math.nan, (), False,
                       f"even the slowest schedule of the family (v_a = {lo:.6g} m/s) loses contact: "
                       + _lift_off_reason(strategy, lo, force_lo, scenario_lo), force_lo, scenario_lo)
-    force_hi, scenario_hi, ranked_hi, times_hi = check(hi)
+    force_hi, scenario_hi, ranked_hi, times_hi = check(hi, interior=hi == lo)
     if force_hi >= zero:
         return result(hi, times_hi, True, None, force_hi, scenario_hi)
     active = [s for _, s in ranked_hi[:4]] + [s for _, s in ranked_lo[:2]]
