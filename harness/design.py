@@ -1,7 +1,9 @@
-"""``python -m harness design``: the paper's Table 1 (four bang-bang strategies), plus one extension.
+"""``python -m harness design``: the paper's Table 1 (four bang-bang strategies), plus two extensions.
 
-The design itself lives in ``fmu_src/controller/bangbang_design.py`` (it ships inside the controller
-FMU); this module re-exports it and adds the table, the command line and an extension beyond the paper.
+The design itself lives in ``fmu_src/controller/bangbang_design.py`` and the robust design (model error
+and late switching, ``--uncertainty``, ``--max-delay``) in ``fmu_src/controller/bangbang_robust.py`` (both
+ship inside the controller FMU); this module re-exports them and adds the tables, the frontier figure, the
+command line and an extension beyond the paper for designs that lift off.
 """
 
 from __future__ import annotations
@@ -9,6 +11,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import brentq
@@ -17,8 +21,11 @@ from harness.cli_util import parse_start_values
 from harness.fmu_sources import model_module
 
 bangbang_design = model_module("bangbang_design")
+bangbang_robust = model_module("bangbang_robust")
 design = bangbang_design.design
 Design = bangbang_design.Design
+robust_design = bangbang_robust.robust_design
+Uncertainty = bangbang_robust.Uncertainty
 
 DEFAULTS = {"m": 1.0, "k": 100.0, "c": 2.0, "Fd": 5.0, "Qm": 10.0}
 START_VALUES = {
@@ -115,12 +122,42 @@ def largest_contact_keeping_velocity(strategy, m, k, c, Fd, Qm) -> float | None:
     return None
 
 
+def parse_uncertainty(text: str) -> dict[str, float]:
+    """``"m=0.05,k=0.05,c=0.05"`` -> ``{"m": 0.05, ...}``; names m, k, c, values relative half-widths in [0, 1)."""
+    values = {}
+    for item in text.split(","):
+        name, equals, number = item.strip().partition("=")
+        if not equals or name not in ("m", "k", "c"):
+            raise argparse.ArgumentTypeError(
+                f"--uncertainty takes NAME=VALUE items separated by commas, NAME one of m, k, c; got {item!r}")
+        try:
+            value = float(number)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--uncertainty {name}={number!r} is not a number") from None
+        if not (math.isfinite(value) and 0.0 <= value < 1.0):
+            raise argparse.ArgumentTypeError(
+                f"--uncertainty {name}={number} must be a relative half-width in [0, 1) (0.05 for +-5 %)")
+        values[name] = value
+    return values
+
+
+def _max_delay(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--max-delay {text!r} is not a number") from None
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f"--max-delay {text} must be a finite time >= 0 s")
+    return value
+
+
 def register_cli(subparsers) -> None:
     parser = subparsers.add_parser(
         "design",
-        help="offline design of the four bang-bang strategies (the paper's Table 1)",
+        help="offline design of the four bang-bang strategies (the paper's Table 1), optionally robust",
         description="Design the paper's 1- to 4-step bang-bang schedules and verify them on the exact "
-        "contact trajectory.",
+        "contact trajectory.  With --uncertainty and/or --max-delay, also the fastest schedule of each strategy "
+        "that keeps one impact for every plant within the bounds and every late switch up to the delay.",
     )
     parser.add_argument(
         "--start-values",
@@ -129,6 +166,13 @@ def register_cli(subparsers) -> None:
         help="parameters as NAME VALUE pairs, names: "
         + ", ".join(f"{name} ({text}, default {DEFAULTS[name]:g})" for name, text in START_VALUES.items()),
     )
+    parser.add_argument("--uncertainty", type=parse_uncertainty, default={}, metavar="m=U,k=U,c=U",
+                        help="relative half-widths of the true plant's m, k, c around the model (0.05: +-5 %%)")
+    parser.add_argument("--max-delay", type=_max_delay, default=0.0, metavar="SECONDS",
+                        help="each force change reaches the plant up to this late (default 0)")
+    parser.add_argument("--frontier", type=Path, metavar="FILE.png",
+                        help="draw v_a of the robust designs against the uncertainty (0 to +-10 %%, at --max-delay) "
+                        "and against the delay (0 to 10 ms, at --uncertainty)")
     parser.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
     parser.set_defaults(func=run_design_cli)
 
@@ -144,7 +188,7 @@ def _as_json_object(item: Design, extension: float | None) -> dict:
         "t1": _value(item.t1),
         "t2": _value(item.t2),
         "t3": _value(item.t3),
-        "t_graze": _value(item.t_graze),
+        "tc": _value(item.t_graze),
         "feasible": item.feasible,
         "reason": item.reason,
     }
@@ -185,17 +229,154 @@ def _table(designs: list[Design], extensions: list[float | None], params: dict[s
     return "\n".join(lines)
 
 
+def _robust_json(item) -> dict:
+    worst = item.worst
+    return {
+        "v_approach": _value(item.v_approach),
+        "t1": _value(item.t1),
+        "t2": _value(item.t2),
+        "t3": _value(item.t3),
+        "feasible": item.feasible,
+        "reason": item.reason,
+        "margin": _value(item.margin),
+        "worst_case": None if worst is None else {"m": 1 + worst.e_m, "k": 1 + worst.e_k, "c": 1 + worst.e_c,
+                                                  "delays": list(worst.delays)},
+    }
+
+
+def paper_margin(paper: Design, uncertainty, m, k, c) -> float:
+    """Worst-case minimum contact force of the paper's schedule over the bounds (negative: it lifts off)."""
+    if not paper.feasible:
+        return math.nan
+    schedule = (paper.levels, paper.switch_times)
+    return bangbang_robust.worst_case(schedule, paper.v_approach, (m, k, c), uncertainty)[0]
+
+
+def _scenario_text(worst) -> str:
+    if worst is None:
+        return ""
+    plant = " ".join(f"{name}{100 * e:+.3g}%" for name, e in (("m", worst.e_m), ("k", worst.e_k), ("c", worst.e_c)))
+    return f"{plant}, late by ({', '.join(f'{1e3 * d:.3g}' for d in worst.delays)}) ms"
+
+
+def _robust_table(designs, robust, margins, params, uncertainty) -> str:
+    bounds = ", ".join(f"{name} +-{100 * getattr(uncertainty, name):g} %" for name in ("m", "k", "c"))
+    lines = [
+        "",
+        f"Robust designs (extension, not in the paper): every plant with {bounds} around the model, every force "
+        f"change up to {1e3 * uncertainty.max_delay:g} ms late",
+        "(switch times from the detected contact, max_delay/2 earlier than on the model; min Fc: the worst case "
+        "over the bounds, which the plant must keep >= 0 for one impact)",
+        "",
+        f"{'steps':>5}  {'paper v_a':>9}  {'its min Fc':>10}  {'robust v_a':>10}  {'of paper':>8}  {'t1 [s]':>8}  "
+        f"{'t2 [s]':>8}  {'t3 [s]':>8}  {'min Fc [N]':>10}  worst case",
+    ]
+    for paper, item, paper_min in zip(designs, robust, margins):
+        ratio = item.v_approach / paper.v_approach if paper.feasible and item.feasible else math.nan
+        cells = [_cell(paper.v_approach).rjust(9), _cell(paper_min).rjust(10), _cell(item.v_approach).rjust(10),
+                 ("-" if math.isnan(ratio) else f"{100 * ratio:.1f} %").rjust(8),
+                 _cell(item.t1).rjust(8), _cell(item.t2).rjust(8), _cell(item.t3).rjust(8),
+                 _cell(item.margin if item.feasible else math.nan).rjust(10)]
+        lines.append(f"{item.strategy:>5}  " + "  ".join(cells) + "  " + _scenario_text(item.worst))
+        if not item.feasible:
+            lines.append(f"       no robust schedule: {item.reason}")
+    return "\n".join(lines)
+
+
+def frontier(params, uncertainty, points: int = 11):
+    """v_a of the robust design of each strategy along the uncertainty (m = k = c from 0 to 0.1, at the given
+    delay) and along the delay (0 to 10 ms, at the given uncertainty): {"uncertainty": ..., "delay": ...}."""
+    sweeps = {
+        "uncertainty": [(0.1 * i / (points - 1),) * 3 + (uncertainty.max_delay,) for i in range(points)],
+        "delay": [(uncertainty.m, uncertainty.k, uncertainty.c, 0.01 * i / (points - 1)) for i in range(points)],
+    }
+    out = {}
+    for name, bounds in sweeps.items():
+        rows = []
+        for bound in bounds:
+            velocities = []
+            for strategy in (1, 2, 3, 4):
+                item = robust_design(strategy, **params, uncertainty=Uncertainty(*bound))
+                velocities.append(item.v_approach if item.feasible else math.nan)
+            rows.append((bound, velocities))
+        out[name] = rows
+    return out
+
+
+def draw_frontier(path: Path, params, uncertainty, designs) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = frontier(params, uncertainty)
+    figure, (left, right) = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    colors = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+    for axis, name, scale, label, fixed in (
+        (left, "uncertainty", 100.0, "relative half-width of m, k and c [+- %]",
+         f"late switches up to {1e3 * uncertainty.max_delay:g} ms"),
+        (right, "delay", 1e3, "largest delay of a force change [ms]",
+         "m, k, c +-" + "/".join(f"{100 * getattr(uncertainty, n):g}" for n in ("m", "k", "c")) + " %"),
+    ):
+        rows = data[name]
+        x = [scale * (bound[0] if name == "uncertainty" else bound[3]) for bound, _ in rows]
+        for index, color in enumerate(colors):
+            axis.plot(x, [velocities[index] for _, velocities in rows], "o-", color=color, markersize=3,
+                      label=f"{index + 1} step{'s' if index else ''} (paper {designs[index].v_approach:.4g} m/s)")
+            axis.axhline(designs[index].v_approach, color=color, linestyle=":", linewidth=0.8)
+        axis.set_xlabel(label)
+        axis.set_title(f"robust v_a, {fixed}", fontsize=10)
+        axis.grid(True, alpha=0.3)
+    target = (uncertainty.m, uncertainty.k, uncertainty.c) != (0.0, 0.0, 0.0) or uncertainty.max_delay
+    if target:
+        for axis, x in ((left, 100 * uncertainty.m), (right, 1e3 * uncertainty.max_delay)):
+            axis.axvline(x, color="grey", linewidth=0.8, linestyle="--")
+    left.set_ylabel("approach velocity v_a [m/s]")
+    left.legend(fontsize=8, loc="lower left")
+    figure.suptitle("The price of robustness: fastest single-impact approach (dotted: the paper's design)",
+                    fontsize=11)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return data
+
+
 def run_design_cli(args, parser) -> int:
     try:
         params = {**DEFAULTS, **parse_start_values(args.start_values, START_VALUES)}
         designs = design_table(**params)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
+    uncertainty = Uncertainty(**args.uncertainty, max_delay=args.max_delay)
+    robust_wanted = not uncertainty.is_zero or args.frontier is not None
+    if not any(item.feasible for item in designs):
+        reasons = list(dict.fromkeys(item.reason for item in designs))
+        if len(reasons) == 1:
+            print(f"python -m harness design: no strategy can be designed: {reasons[0]}", file=sys.stderr)
+            return 1
+    robust = [robust_design(item.strategy, **params, uncertainty=uncertainty) for item in designs] \
+        if not uncertainty.is_zero else []
+    model = (params["m"], params["k"], params["c"])
+    margins = [paper_margin(item, uncertainty, *model) for item in designs] if robust else []
     extensions = [
         None if item.feasible else largest_contact_keeping_velocity(item.strategy, **params) for item in designs
     ]
     if args.json:
-        print(json.dumps([_as_json_object(item, ext) for item, ext in zip(designs, extensions)], indent=2))
+        rows = [_as_json_object(item, ext) for item, ext in zip(designs, extensions)]
+        for row, item, paper_min in zip(rows, robust, margins):
+            row["robust"] = _robust_json(item)
+            row["robust"]["paper_margin"] = _value(paper_min)
+        print(json.dumps(rows, indent=2))
     else:
         print(_table(designs, extensions, params))
+        if robust:
+            print(_robust_table(designs, robust, margins, params, uncertainty))
+    if args.frontier is not None and robust_wanted:
+        draw_frontier(args.frontier, params, uncertainty, designs)
+        print(f"wrote {args.frontier}", file=sys.stderr if args.json else sys.stdout)
+    if not any(item.feasible for item in designs) or (robust and not any(item.feasible for item in robust)):
+        print("python -m harness design: no strategy could be designed "
+              + ("for these bounds" if robust else "for these parameters"), file=sys.stderr)
+        return 1
     return 0

@@ -419,7 +419,7 @@ def test_cli_json_gives_table_1():
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)
     assert [row["strategy"] for row in rows] == [1, 2, 3, 4]
-    keys = {"strategy", "v_approach", "t1", "t2", "t3", "t_graze", "feasible", "reason"}
+    keys = {"strategy", "v_approach", "t1", "t2", "t3", "tc", "feasible", "reason"}
     assert all(set(row) == keys for row in rows)
     expected = [
         (0.57964, 0.14780, None, None, None),
@@ -429,7 +429,7 @@ def test_cli_json_gives_table_1():
     ]
     for row, values in zip(rows, expected):
         assert row["feasible"] is True and row["reason"] is None
-        for key, want in zip(("v_approach", "t1", "t2", "t3", "t_graze"), values):
+        for key, want in zip(("v_approach", "t1", "t2", "t3", "tc"), values):
             assert (row[key] is None) if want is None else abs(row[key] - want) <= 5e-6
 
 

@@ -10,9 +10,13 @@
 
 from __future__ import annotations
 
+import json
 import math
 import random
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,6 +29,7 @@ from harness.fmu_sources import model_module
 physics = model_module("contact_plant_physics")
 robust = model_module("bangbang_robust")
 
+REPO = Path(__file__).resolve().parent.parent
 PAPER = {"m": 1.0, "k": 100.0, "c": 2.0, "Fd": 5.0, "Qm": 10.0}
 OTHER = {"m": 2.5, "k": 400.0, "c": 3.0, "Fd": 2.0, "Qm": 15.0}
 TARGET = robust.Uncertainty(m=0.05, k=0.05, c=0.05, max_delay=0.003)
@@ -135,11 +140,10 @@ def test_four_steps_reaches_the_target_speed(target_designs):
 
 
 @pytest.mark.parametrize("strategy", [1, 2, 3, 4])
-def test_the_design_ends_at_rest_on_the_model_with_the_middle_delay(target_designs, strategy):
+def test_the_design_ends_at_rest_on_the_model(target_designs, strategy):
     d = target_designs[strategy]
     m, k, c, Fd = (PAPER[n] for n in ("m", "k", "c", "Fd"))
-    (x, v), lowest = model_trajectory(d.levels, d.switch_times, d.v_approach, m, k, c, TARGET.max_delay / 2,
-                                      samples=400)
+    (x, v), lowest = model_trajectory(d.levels, d.switch_times, d.v_approach, m, k, c, 0.0, samples=400)
     assert x == pytest.approx(-Fd / k, abs=1e-9) and v == pytest.approx(0.0, abs=1e-8)
     assert lowest > 0.0
 
@@ -165,7 +169,7 @@ def test_sweep_on_the_plant_physics_touches_once_and_settles_at_fd(target_design
 def test_a_faster_approach_bounces_in_the_reported_worst_case(target_designs):
     d = target_designs[4]
     faster = 1.002 * d.v_approach
-    times = robust.family_schedule(4, faster, **PAPER, max_delay=TARGET.max_delay)
+    times = robust.family_schedule(4, faster, **PAPER)
     quicker = robust.RobustDesign(4, faster, times, d.levels, True, None, math.nan, None, TARGET)
     w = d.worst
     impacts, _, _ = plant_run(quicker, PAPER, w.e_m, w.e_k, w.e_c, w.delays)
@@ -177,6 +181,14 @@ def test_the_papers_four_steps_bounces_in_the_box():
     paper = design(4, **PAPER)
     results = [plant_run(paper, PAPER, *s)[0] for s in scenarios(TARGET, 4, interior=0)]
     assert max(results) >= 2 and results.count(1) < len(results)
+
+
+@pytest.mark.parametrize("strategy", [1, 2, 3])
+def test_where_the_papers_schedule_holds_it_is_the_robust_one(target_designs, strategy):
+    paper = design(strategy, **PAPER)
+    d = target_designs[strategy]
+    assert [d.v_approach, *d.switch_times] == pytest.approx([paper.v_approach, *paper.switch_times], rel=1e-12)
+    assert d.margin > 1.0
 
 
 def test_three_steps_keeps_one_impact_across_ten_percent():
@@ -228,3 +240,48 @@ def test_the_controller_fmu_rejects_a_bad_bound(built_fmus):
         assert any("uncertainty of k" in m.message and "1.5" in m.message for m in runner.log.problems())
     finally:
         runner.close()
+
+
+# --- the command line ---------------------------------------------------------------------------------------
+
+
+def run_design(*arguments):
+    return subprocess.run([sys.executable, "-m", "harness", "design", *arguments], cwd=REPO, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_cli_robust_table_and_json():
+    bounds = ("--uncertainty", "m=0.05,k=0.05,c=0.05", "--max-delay", "0.003")
+    table = run_design(*bounds)
+    assert table.returncode == 0, table.stderr
+    assert "Robust designs" in table.stdout and "3.26984" in table.stdout and "3.54050" in table.stdout
+    rows = json.loads(run_design(*bounds, "--json").stdout)
+    assert [row["strategy"] for row in rows] == [1, 2, 3, 4]
+    four = rows[3]
+    assert four["tc"] == pytest.approx(0.41660, abs=5e-6)
+    assert four["robust"]["v_approach"] >= 3.2 and four["robust"]["feasible"] is True
+    assert four["robust"]["paper_margin"] < -1.0  # the paper's 4 steps lifts off within these bounds
+    assert four["robust"]["worst_case"]["delays"][0] == 0.003  # the worst braking comes late
+    assert all(row["robust"]["margin"] >= 0.0 for row in rows)
+
+
+@pytest.mark.parametrize(("arguments", "named"), [
+    (("--uncertainty", "m=0.05,q=0.1"), "'q=0.1'"), (("--uncertainty", "k=1.5"), "k=1.5"),
+    (("--uncertainty", "c=abc"), "'abc'"), (("--max-delay", "-1"), "--max-delay -1"),
+])
+def test_cli_bad_bounds_exit_2(arguments, named):
+    result = run_design(*arguments)
+    assert result.returncode == 2 and named in result.stderr and not result.stdout
+
+
+def test_cli_overdamped_says_why_once_and_fails():
+    result = run_design("--start-values", "c", "25")
+    assert result.returncode == 1
+    assert result.stderr.count("not underdamped") == 1 and "1.25" in result.stderr and not result.stdout
+
+
+def test_cli_frontier_is_drawn(tmp_path):
+    picture = tmp_path / "frontier.png"
+    result = run_design("--uncertainty", "m=0.05,k=0.05,c=0.05", "--max-delay", "0.003", "--frontier", str(picture))
+    assert result.returncode == 0, result.stderr
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -8,12 +8,12 @@ contact, such that every plant of the box with every delay pattern keeps Fc >= 0
 (the plant opens the contact only below -force_tolerance, so this is one impact); the last level is Fd, so
 a plant that keeps contact settles at Fc = Fd by its damping.
 
-The schedules.  Each strategy keeps the paper's structure and its design condition: on the model, with every
-change assumed Lambda/2 late (the middle of the delay range; the switch times are that much earlier), the
-schedule ends at rest at x2d = -Fd/k at its last switch.  That leaves v_a as the only free parameter:
+The schedules.  Each strategy keeps the paper's structure and its design condition: on the model, switched
+on time, the schedule ends at rest at x2d = -Fd/k at its last switch.  That leaves v_a as the only free
+parameter:
 
-* 1 step (0, Fd) and 2 steps (-Qm, Fd): no freedom, v_a is the paper's (2 steps: after Lambda/2 without
-  force); the robust design is that schedule if it keeps contact in the worst case, else there is none.
+* 1 step (0, Fd) and 2 steps (-Qm, Fd): no freedom, v_a is the paper's; the robust design is that schedule
+  if it keeps contact in the worst case, else there is none.
 * 3 steps (-Qm, +Qm, Fd), v2 <= v_a <= v3: braking continues past x2' = 0 until the +Qm phase that follows
   peaks exactly at x2d (at v3 the braking ends at x2' = 0: the paper's schedule).
 * 4 steps (-Qm, +Qm, -Qm, Fd), v3 <= v_a: braking to x2' = 0, +Qm, then -Qm stopping at x2d (the paper's
@@ -21,6 +21,13 @@ schedule ends at rest at x2d = -Fd/k at its last switch.  That leaves v_a as the
   Switching the braking off at x2' = 0 gives the rebound its smallest amplitude (the point of the braking
   spiral nearest to the +Qm equilibrium), so the paper's choice of t1 is kept; a larger graze margin comes
   from a smaller v_a.
+
+Switching earlier to centre the delays (designing on the model with every change Lambda/2 late, the switch
+times Lambda/2 earlier) was tried and measured: with the paper's values, +-5 % and 3 ms it is slower for
+every strategy (4 steps 3.2675 against 3.2698 m/s; 2 and 3 steps lose 1.2 % and 0.5 % although the paper's
+schedules keep 2.3 N and 3.1 N of margin); with delays alone (2 ms) it gains 0.02 % for 4 steps.  The
+margin is spent at the braking, the first change, which no earlier switch can bring forward.  So the
+switch times stay those of the model switched on time: for 1 to 3 steps the paper's whenever they hold.
 
 Max-min.  worst(v_a) = min over plants and delays of min_t Fc is computed on the exact piecewise closed
 forms (``propagate_phase``, ``minimum_contact_force``); v_a is the largest root of worst(v_a) = 0 on the
@@ -232,7 +239,6 @@ class _Model:
     c: float
     Fd: float
     Qm: float
-    lead: float  # every change is assumed this late (Lambda / 2): the switch times are that much earlier
 
     @property
     def x2d(self):
@@ -245,19 +251,13 @@ class _Model:
     def propagate(self, x, v, Q, tau):
         return propagate_phase(x, v, Q, tau, self.m, self.k, self.c)
 
-    def braking_start(self, v_a):
-        """State when the braking reaches the model plant (Q = 0 for ``lead`` after contact)."""
-        return self.propagate(0.0, -v_a, 0.0, self.lead) if self.lead > 0.0 else (0.0, -v_a)
-
     def turn(self, v_a):
         """(t, x2) of the end of braking at x2' = 0, t from contact."""
-        x, v = self.braking_start(v_a)
-        tau = _time_to_turn(x, v, -self.Qm, self.m, self.k, self.c)
-        return self.lead + tau, self.propagate(x, v, -self.Qm, tau)[0]
+        tau = _time_to_turn(0.0, -v_a, -self.Qm, self.m, self.k, self.c)
+        return tau, self.propagate(0.0, -v_a, -self.Qm, tau)[0]
 
     def braked(self, v_a, t):
-        x, v = self.braking_start(v_a)
-        return self.propagate(x, v, -self.Qm, t - self.lead)
+        return self.propagate(0.0, -v_a, -self.Qm, t)
 
     def peak_after_push(self, x, v):
         """(time to, x2 at) the next maximum of x2 under +Qm from (x, v)."""
@@ -269,9 +269,6 @@ class _Model:
             tau += self.half_period
             xt, _ = self.propagate(x, v, self.Qm, tau)
         return tau, xt
-
-    def switch_times(self, times):
-        return tuple(t - self.lead for t in times)
 
 
 def _two_step_velocity(model: _Model) -> float:
@@ -365,29 +362,29 @@ class _Family:
         """Switch times from contact for approach ``v_a``; None where the strategy has no such schedule."""
         model = self.model
         if self.strategy == 1:
-            return model.switch_times(design(1, model.m, model.k, model.c, model.Fd, model.Qm).switch_times) \
-                if v_a == self.v_paper else None
+            paper = design(1, model.m, model.k, model.c, model.Fd, model.Qm)
+            return paper.switch_times if v_a == self.v_paper else None
         if self.strategy == 2:
-            return model.switch_times((model.turn(v_a)[0],)) if v_a == self.v2 else None
+            return (model.turn(v_a)[0],) if v_a == self.v2 else None
         if self.strategy == 3:
             if not self.v2 <= v_a <= self.v3:
                 return None
-            return model.switch_times(_three_step_schedule(model, v_a))
+            return _three_step_schedule(model, v_a)
         if v_a < self.v3 * (1.0 - 1e-9):
             return None
         times = _four_step_schedule(model, v_a)
         if times is None:  # at v3 the -Qm phase has zero length (round-off)
             t1, t2 = _three_step_schedule(model, v_a)
             times = (t1, t2, t2)
-        return model.switch_times(times)
+        return times
 
 
-def family_schedule(strategy, v_a, m, k, c, Fd, Qm, max_delay=0.0):
+def family_schedule(strategy, v_a, m, k, c, Fd, Qm):
     """The switch times (from contact) ``robust_design`` would give ``strategy`` for approach ``v_a``: on the
-    model, with every change max_delay / 2 late, it ends at rest at x2d.  None outside the family's range
-    (1 and 2 steps: only their one velocity; 3 steps: v2 to v3; 4 steps: from v3 up)."""
+    model it ends at rest at x2d.  None outside the family's range (1 and 2 steps: only the paper's velocity;
+    3 steps: v2 to v3; 4 steps: from v3 up)."""
     paper = design(strategy, m, k, c, Fd, Qm)
-    model = _Model(*map(float, (m, k, c, Fd, Qm)), 0.5 * max_delay)
+    model = _Model(*map(float, (m, k, c, Fd, Qm)))
     return _Family(int(strategy), model, paper.v_approach).schedule(v_a)
 
 
@@ -493,7 +490,7 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
                       "outside the scope of these designs (0 <= zeta < 1)")
     if not paper.feasible and strategy in (1, 2):
         return result(math.nan, (), False, paper.reason)
-    model = _Model(m, k, c, Fd, Qm, 0.5 * uncertainty.max_delay)
+    model = _Model(m, k, c, Fd, Qm)
     mkc = (m, k, c)
 
     family = _Family(strategy, model, paper.v_approach)
