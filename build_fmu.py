@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parent
 FMU_SRC = ROOT / "fmu_src"
 DIST = ROOT / "dist"
 SSP_NAME = "ApproachAndTouch.ssp"  # plant + controller as an SSP system, built after the FMUs
+SSP_FIXED_STEP = 1e-3  # the SSP's second parameter set keeps one impact in fixed-step hosts up to this step [s]
 
 
 @dataclass(frozen=True)
@@ -89,11 +90,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def build_ssp(dest: Path, fmus: dict[str, Path]) -> Path:
-    """The coupled system as an SSP 1.0 package, ``SSP_NAME`` beside the FMUs (the 4-step case)."""
+    """The coupled system as an SSP 1.0 package, ``SSP_NAME`` beside the FMUs (the 4-step case, and a second
+    parameter set designed for fixed-step hosts with a step up to ``SSP_FIXED_STEP``)."""
     from harness.ssp import approach_and_touch_ssp
 
     return approach_and_touch_ssp(dest / SSP_NAME, strategy=4, plant_fmu=fmus["ContactPlant"],
-                                  controller_fmu=fmus["BangBangController"])
+                                  controller_fmu=fmus["BangBangController"], fixed_step=SSP_FIXED_STEP)
 
 
 if __name__ == "__main__":

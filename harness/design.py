@@ -38,6 +38,20 @@ START_VALUES = {
 _GRID_POINTS = 64
 
 
+def jacobi_max_delay(step: float) -> float:
+    """How late a force change reaches the plant in a fixed-step Jacobi host of step h: at most 2 h.
+
+    The contact at t0 in (t_j - h, t_j] reaches the controller at t_j (Fc is passed on after the step); the
+    controller's answer, read at t_j before its input changed, is passed on at t_(j+1): the braking is
+    h to 2 h late.  Every later switch is due at t_j + t_i, measured from the contact the controller saw
+    (t_j - t0 < h late already) and applied from the first communication point at or after it (< h more),
+    which passes it on at once: 0 to 2 h late.  (A host that passes the outputs on before stepping the next
+    FMU, Gauss-Seidel, is faster by up to h.)"""
+    if not (math.isfinite(step) and step > 0.0):
+        raise ValueError(f"step must be a finite time > 0 s, got {step!r}")
+    return 2.0 * step
+
+
 def design_table(m=1.0, k=100.0, c=2.0, Fd=5.0, Qm=10.0) -> list[Design]:
     """The designs of strategies 1..4 (the paper's Table 1 for the default values, Qm = 10 N)."""
     return [design(strategy, m, k, c, Fd, Qm) for strategy in (1, 2, 3, 4)]
@@ -265,8 +279,8 @@ def _robust_table(designs, robust, margins, params, uncertainty) -> str:
         "",
         f"Robust designs (extension, not in the paper): every plant with {bounds} around the model, every force "
         f"change up to {1e3 * uncertainty.max_delay:g} ms late",
-        "(switch times from the detected contact, max_delay/2 earlier than on the model; min Fc: the worst case "
-        "over the bounds, which the plant must keep >= 0 for one impact)",
+        "(t from the detected contact; min Fc: the smallest contact force over all those plants and delays, "
+        "which must stay >= 0 for one impact; its min Fc: the same for the paper's schedule)",
         "",
         f"{'steps':>5}  {'paper v_a':>9}  {'its min Fc':>10}  {'robust v_a':>10}  {'of paper':>8}  {'t1 [s]':>8}  "
         f"{'t2 [s]':>8}  {'t3 [s]':>8}  {'min Fc [N]':>10}  worst case",
@@ -303,6 +317,13 @@ def frontier(params, uncertainty, points: int = 11):
     return out
 
 
+def _bounds_text(uncertainty) -> str:
+    widths = {name: 100 * getattr(uncertainty, name) for name in ("m", "k", "c")}
+    if len(set(widths.values())) == 1:
+        return f"m, k, c +-{widths['m']:g} %"
+    return ", ".join(f"{name} +-{width:g} %" for name, width in widths.items())
+
+
 def draw_frontier(path: Path, params, uncertainty, designs) -> dict:
     import matplotlib
 
@@ -315,14 +336,13 @@ def draw_frontier(path: Path, params, uncertainty, designs) -> dict:
     for axis, name, scale, label, fixed in (
         (left, "uncertainty", 100.0, "relative half-width of m, k and c [+- %]",
          f"late switches up to {1e3 * uncertainty.max_delay:g} ms"),
-        (right, "delay", 1e3, "largest delay of a force change [ms]",
-         "m, k, c +-" + "/".join(f"{100 * getattr(uncertainty, n):g}" for n in ("m", "k", "c")) + " %"),
+        (right, "delay", 1e3, "largest delay of a force change [ms]", _bounds_text(uncertainty)),
     ):
         rows = data[name]
         x = [scale * (bound[0] if name == "uncertainty" else bound[3]) for bound, _ in rows]
         for index, color in enumerate(colors):
             axis.plot(x, [velocities[index] for _, velocities in rows], "o-", color=color, markersize=3,
-                      label=f"{index + 1} step{'s' if index else ''} (paper {designs[index].v_approach:.4g} m/s)")
+                      label=f"{index + 1} step{'s' if index else ''} (paper {designs[index].v_approach:.5g} m/s)")
             axis.axhline(designs[index].v_approach, color=color, linestyle=":", linewidth=0.8)
         axis.set_xlabel(label)
         axis.set_title(f"robust v_a, {fixed}", fontsize=10)
@@ -332,7 +352,7 @@ def draw_frontier(path: Path, params, uncertainty, designs) -> dict:
         for axis, x in ((left, 100 * uncertainty.m), (right, 1e3 * uncertainty.max_delay)):
             axis.axvline(x, color="grey", linewidth=0.8, linestyle="--")
     left.set_ylabel("approach velocity v_a [m/s]")
-    left.legend(fontsize=8, loc="lower left")
+    left.legend(fontsize=8, loc="center left")
     figure.suptitle("The price of robustness: fastest single-impact approach (dotted: the paper's design)",
                     fontsize=11)
     figure.tight_layout()

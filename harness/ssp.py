@@ -109,8 +109,12 @@ def _typed_value(variable, value):
 
 
 def system_structure(system: System, experiment: Experiment = Experiment(), name: str = "ApproachAndTouch",
-                     parameter_set: str = "default", description: str | None = None) -> tuple[bytes, dict]:
-    """The SystemStructure.ssd text of ``system`` and the FMUs to ship: ``{"resources/X.fmu": Path}``."""
+                     parameter_set: str = "default", description: str | None = None,
+                     more_parameter_sets: dict[str, dict[str, dict]] | None = None) -> tuple[bytes, dict]:
+    """The SystemStructure.ssd text of ``system`` and the FMUs to ship: ``{"resources/X.fmu": Path}``.
+
+    The instances' start values are the parameter set ``parameter_set``, the first of each component (the
+    one libcosim applies); ``more_parameter_sets`` ({set name: {instance: {variable: value}}}) follow it."""
     if system.bindings:
         listed = ", ".join(f"{b.source} -> {b.target}" for b in system.bindings)
         raise SspError(f"an SSP cannot express parameter bindings ({listed}): set the target values instead")
@@ -150,21 +154,13 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
                 typed.set("unit", unit)
                 units[unit] = unit_definitions.get(unit)
             kinds[instance.name][v.name] = v.type
+        sets = [(parameter_set, instance.start_values)] + [
+            (set_name, per_instance[instance.name]) for set_name, per_instance in (more_parameter_sets or {}).items()
+            if per_instance.get(instance.name)]
         if instance.start_values:
             bindings = etree.SubElement(component, _q(SSD, "ParameterBindings"))
-            binding = etree.SubElement(bindings, _q(SSD, "ParameterBinding"))
-            values = etree.SubElement(binding, _q(SSD, "ParameterValues"))
-            parameter_set_node = etree.SubElement(values, _q(SSV, "ParameterSet"), version="1.0", name=parameter_set)
-            parameters = etree.SubElement(parameter_set_node, _q(SSV, "Parameters"))
-            unknown = [name for name in instance.start_values if name not in variables]
-            if unknown:
-                raise SspError(f"{instance.name} ({fmu.name}) has no variable {unknown[0]!r}")
-            order = list(variables)
-            for variable_name, value in sorted(instance.start_values.items(), key=lambda item: order.index(item[0])):
-                variable = variables[variable_name]
-                parameter = etree.SubElement(parameters, _q(SSV, "Parameter"), name=variable_name)
-                etree.SubElement(parameter, _q(SSV, "Integer" if variable.type == "Enumeration" else variable.type),
-                                 value=_number(_typed_value(variable, value)))
+            for set_name, start_values in sets:
+                _parameter_binding(bindings, set_name, start_values, variables, f"{instance.name} ({fmu.name})")
     connections = etree.SubElement(system_node, _q(SSD, "Connections"))
     for connection in system.connections:
         (start, start_name), (end, end_name) = _split(connection.source), _split(connection.target)
@@ -213,6 +209,23 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
     return text, resources
 
 
+def _parameter_binding(bindings, set_name: str, start_values: dict, variables: dict, where: str) -> None:
+    """One ssd:ParameterBinding holding an inline ssv:ParameterSet ``set_name``, in modelDescription order."""
+    binding = etree.SubElement(bindings, _q(SSD, "ParameterBinding"))
+    values = etree.SubElement(binding, _q(SSD, "ParameterValues"))
+    parameter_set_node = etree.SubElement(values, _q(SSV, "ParameterSet"), version="1.0", name=set_name)
+    parameters = etree.SubElement(parameter_set_node, _q(SSV, "Parameters"))
+    unknown = [name for name in start_values if name not in variables]
+    if unknown:
+        raise SspError(f"{where} has no variable {unknown[0]!r}")
+    order = list(variables)
+    for variable_name, value in sorted(start_values.items(), key=lambda item: order.index(item[0])):
+        variable = variables[variable_name]
+        parameter = etree.SubElement(parameters, _q(SSV, "Parameter"), name=variable_name)
+        etree.SubElement(parameter, _q(SSV, "Integer" if variable.type == "Enumeration" else variable.type),
+                         value=_number(_typed_value(variable, value)))
+
+
 def write_ssp(path: Path | str, system: System, experiment: Experiment = Experiment(), **ssd_options) -> Path:
     """Write ``system`` as an SSP 1.0 package: SystemStructure.ssd and the FMUs under resources/."""
     text, resources = system_structure(system, experiment, **ssd_options)
@@ -251,20 +264,37 @@ def approach_and_touch_start_values(strategy: int = 4, start_values: dict | None
 
 def approach_and_touch_ssp(path: Path | str = SSP_FILE, strategy: int = 4, start_values: dict | None = None,
                            plant_fmu: Path | str | None = None, controller_fmu: Path | str | None = None,
-                           experiment: Experiment = Experiment()) -> Path:
+                           experiment: Experiment = Experiment(), fixed_step: float | None = None) -> Path:
     """Write the approach-and-touch system (harness.scenario) for ``strategy`` as an .ssp.
 
     ``plant.v_start`` is the controller's design approach velocity, written as a number (see the module
-    docstring); the parameter set is named ``strategy<N>``.  The FMUs default to those of dist/.
+    docstring); the parameter set is named ``strategy<N>``.  With ``fixed_step`` (h), a second set
+    ``strategy<N>_fixed_step`` follows it: the same values with the controller designing for force changes up
+    to ``harness.design.jacobi_max_delay(h)`` late (what a fixed-step host of step <= h adds) and
+    ``plant.v_start`` its approach velocity.  The FMUs default to those of dist/.
     """
+    from harness.design import DEFAULTS, Uncertainty, jacobi_max_delay, robust_design
     from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
 
     values = approach_and_touch_start_values(strategy, start_values)
     system = approach_and_touch_system(strategy, values, plant_fmu or PLANT_FMU, controller_fmu or CONTROLLER_FMU)
     description = (f"Approach-and-touch (ContactPlant + BangBangController), strategy {strategy}, "
                    f"approach at v_start = {values['plant.v_start']!r} m/s")
+    more = {}
+    if fixed_step is not None:
+        model = {name: float(values.get(f"controller.{name}", default)) for name, default in DEFAULTS.items()}
+        max_delay = jacobi_max_delay(fixed_step)
+        robust = robust_design(strategy, **model, uncertainty=Uncertainty(max_delay=max_delay))
+        if not robust.feasible:
+            raise SspError(f"no {strategy}-step design for a fixed step of {fixed_step!r} s: {robust.reason}")
+        late = {**values, "controller.max_delay": max_delay, "plant.v_start": robust.v_approach}
+        more[f"strategy{strategy}_fixed_step"] = {
+            instance.name: {key.partition(".")[2]: value for key, value in late.items()
+                            if key.partition(".")[0] == instance.name} for instance in system.instances}
+        description += (f"; parameter set strategy{strategy}_fixed_step: for fixed-step hosts with a step up to "
+                        f"{fixed_step!r} s, v_start = {robust.v_approach!r} m/s")
     return write_ssp(path, system, experiment, name="ApproachAndTouch", parameter_set=f"strategy{strategy}",
-                     description=description)
+                     description=description, more_parameter_sets=more)
 
 
 # --- validation and reading ----------------------------------------------------------------------------
@@ -357,14 +387,28 @@ def _parameter_sets(archive: zipfile.ZipFile, element, where: str, validate: boo
     return found
 
 
-def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: bool = True) -> SspSystem:
+def _chosen(sets: list[tuple[str, dict]], name: str | None, where: str) -> dict:
+    """The values of the parameter set ``name`` of an element, or of its first set (as libcosim applies)."""
+    if not sets:
+        return {}
+    if name is None:
+        return dict(sets[0][1])
+    for set_name, values in sets:
+        if set_name == name:
+            return dict(values)
+    raise SspError(f"{where} has no parameter set {name!r}; it has {', '.join(repr(n) for n, _ in sets)}")
+
+
+def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: bool = True,
+             parameter_set: str | None = None) -> SspSystem:
     """Read an .ssp into a ``harness.master.System``.
 
     Components become instances (their FMUs extracted into ``extract_to``, by default a temporary folder
     removed by an atexit handler: a process that ends with ``os._exit``, as the CLI and the test session
     do, passes its own folder), connections become connections, the parameter bindings of the components and of the
     system become start values (applied in document order, the system's last, as the standard orders
-    them), and this project's annotation gives the event indicators and time-event sources (without it
+    them; of a component's several sets only the one named ``parameter_set``, by default its first, as
+    libcosim does), and this project's annotation gives the event indicators and time-event sources (without it
     the master has none and steps like a fixed-step master).  Supported: one flat system of FMU
     components, inline or ``.ssv`` parameter sets; not supported (an ``SspError`` says so): nested
     systems, system connectors, parameter mappings, connection transformations.
@@ -409,10 +453,9 @@ def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: b
             target = folder / name / PurePosixPath(member).name
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(archive.read(member))
-            start_values = {}
-            for set_name, values in _parameter_sets(archive, element, f"component {name!r}", validate):
-                start_values.update(values)
-                set_names.append(set_name)
+            sets = _parameter_sets(archive, element, f"component {name!r}", validate)
+            set_names += [set_name for set_name, _ in sets]
+            start_values = _chosen(sets, parameter_set, f"component {name!r}")
             instances.append(Instance(name, target, start_values))
         by_name = {instance.name: instance for instance in instances}
         for set_name, values in _parameter_sets(archive, system_node, "system", validate):
@@ -487,23 +530,24 @@ def with_start_values(system: System, start_values: dict, bindings: list[Paramet
     return replace(system, instances=instances, bindings=[*system.bindings, *bindings])
 
 
-def fmpy_parameter_set(path: Path | str):
+def fmpy_parameter_set(path: Path | str, name: str | None = None):
     """The parameter values of an .ssp as the ``parameter_set`` argument of FMPy's ``simulate_ssp``.
 
     FMPy's ``simulate_ssp`` reads the SSD's parameter bindings but does not apply them; it applies a
     parameter set passed to it, whose names carry the component (``plant.v_start``).  This gathers the
-    components' bindings (as FMPy's ``read_ssd`` parsed them) into such a set.
+    components' bindings (as FMPy's ``read_ssd`` parsed them) into such a set: of each component the set
+    named ``name``, by default its first.
     """
     from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
 
     ssd = read_ssd(str(path))
     merged = ParameterSet(name="from SystemStructure.ssd")
     for component in find_components(ssd.system):
-        for binding in component.parameterBindings:
-            for parameter_set in binding.parameterValues:
-                for parameter in parameter_set.parameters:
-                    merged.parameters.append(Parameter(name=f"{component.name}.{parameter.name}",
-                                                       type=parameter.type, value=parameter.value))
+        sets = [(s.name, s) for binding in component.parameterBindings for s in binding.parameterValues]
+        chosen = _chosen([(set_name, {"set": s}) for set_name, s in sets], name, f"component {component.name!r}")
+        for parameter in chosen["set"].parameters if chosen else []:
+            merged.parameters.append(Parameter(name=f"{component.name}.{parameter.name}",
+                                               type=parameter.type, value=parameter.value))
     return merged
 
 

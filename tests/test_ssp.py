@@ -87,9 +87,9 @@ def test_the_shipped_ssp_holds_the_4_step_case():
 
     def parameters(component):
         found = root.find(f"ssd:System/ssd:Elements/ssd:Component[@name='{component}']", ns)
-        (parameter_set,) = found.iterfind("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/"
-                                          "ssv:ParameterSet", ns)
-        assert parameter_set.get("name") == "strategy4"
+        parameter_set, fixed_step = found.iterfind("ssd:ParameterBindings/ssd:ParameterBinding/"
+                                                   "ssd:ParameterValues/ssv:ParameterSet", ns)
+        assert (parameter_set.get("name"), fixed_step.get("name")) == ("strategy4", "strategy4_fixed_step")
         return {p.get("name"): (etree.QName(p[0]).localname, p[0].get("value"))
                 for p in parameter_set.iterfind("ssv:Parameters/ssv:Parameter", ns)}
 
@@ -132,7 +132,7 @@ def test_fmpy_parameter_set_carries_the_component_names():
 def test_the_reader_gives_the_scenarios_system(tmp_path):
     read = ssp.load_ssp(SHIPPED, extract_to=tmp_path)
     expected = approach_and_touch_system(4, ssp.approach_and_touch_start_values(4))
-    assert read.name == "ApproachAndTouch" and read.parameter_sets == ["strategy4"]
+    assert read.name == "ApproachAndTouch" and read.parameter_sets == ["strategy4", "strategy4_fixed_step"]
     assert read.experiment == ssp.Experiment(0.0, 1.0, 1e-4)
     assert read.system.connections == expected.connections
     assert read.system.indicators == expected.indicators
@@ -204,7 +204,7 @@ def test_the_reader_applies_system_bindings_last_and_reads_ssv_files(tmp_path):
         archive.writestr("resources/late.ssv", ssv)
     read = ssp.load_ssp(target, extract_to=tmp_path / "fmus")
     assert read.system.instances[0].start_values["k"] == 120.0
-    assert read.parameter_sets == ["strategy4", "late"]
+    assert read.parameter_sets == ["strategy4", "strategy4_fixed_step", "late"]
 
 
 @pytest.mark.parametrize(("edit", "message"), [
@@ -273,3 +273,21 @@ def test_simulate_with_the_ssp_refuses_other_fmus(tmp_path, capsys):
     assert stopped.value.code == 2
     assert "do not apply with --ssp" in capsys.readouterr().err
     assert not (tmp_path / "r.csv").exists()
+
+
+def test_the_second_parameter_set_is_designed_for_fixed_step_hosts(tmp_path):
+    """Every reader takes a component's first set unless told another; the second differs only in the
+    controller's max_delay (2 h for h = 1 ms, harness.design.jacobi_max_delay) and the v_start it designs."""
+    from harness.design import Uncertainty, robust_design
+
+    first = ssp.load_ssp(SHIPPED, extract_to=tmp_path / "a").system.instances
+    second = ssp.load_ssp(SHIPPED, extract_to=tmp_path / "b", parameter_set="strategy4_fixed_step").system.instances
+    assert "max_delay" not in first[1].start_values
+    assert second[1].start_values == {**first[1].start_values, "max_delay": 2e-3}
+    robust = robust_design(4, **PAPER, uncertainty=Uncertainty(max_delay=2e-3))
+    assert second[0].start_values == {**first[0].start_values, "v_start": robust.v_approach}
+    assert 3.5 < robust.v_approach < first[0].start_values["v_start"]
+    fmpy_values = {p.name: p.value for p in ssp.fmpy_parameter_set(SHIPPED, "strategy4_fixed_step").parameters}
+    assert fmpy_values["controller.max_delay"] == repr(2e-3) and len(fmpy_values) == 14
+    with pytest.raises(ssp.SspError, match="no parameter set 'fast'.*'strategy4', 'strategy4_fixed_step'"):
+        ssp.load_ssp(SHIPPED, extract_to=tmp_path / "c", parameter_set="fast")
