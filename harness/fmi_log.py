@@ -14,6 +14,7 @@ from fmpy.fmi2 import (
 )
 
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+_PYTHONFMU_FATAL = "Fatal py exception encountered"
 
 
 @dataclass(frozen=True)
@@ -56,8 +57,22 @@ class FmiLog:
             pass
 
     def problems(self, instance: str | None = None) -> list[LogMessage]:
-        """Messages with a status worse than OK (of one instance, if named)."""
-        return [m for m in self.messages if m.status > 0 and (instance is None or m.instance == instance)]
+        """Messages with a status worse than OK (of one instance, if named).
+
+        PythonFMU answers an exception raised in a slave with a FATAL message of its own that carries no
+        reason ("Fatal py exception encountered: [exitInitializationMode] PyObject_CallMethod unknown
+        error"); after the slave has logged why (an ERROR or FATAL of the same instance before it), that
+        message is left out."""
+        found, explained = [], set()
+        for m in self.messages:
+            if m.status == 0 or (instance is not None and m.instance != instance):
+                continue
+            if m.message.startswith(_PYTHONFMU_FATAL) and m.instance in explained:
+                continue
+            if m.status >= 3:
+                explained.add(m.instance)
+            found.append(m)
+        return found
 
 
 def _text(value) -> str:

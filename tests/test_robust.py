@@ -285,3 +285,13 @@ def test_cli_frontier_is_drawn(tmp_path):
     result = run_design("--uncertainty", "m=0.05,k=0.05,c=0.05", "--max-delay", "0.003", "--frontier", str(picture))
     assert result.returncode == 0, result.stderr
     assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_cli_simulate_overdamped_says_why_once(built_fmus, tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "harness", "simulate", "--plant-fmu", str(built_fmus["ContactPlant"]),
+         "--controller-fmu", str(built_fmus["BangBangController"]), "--start-values", "controller.c", "25",
+         "--output", str(tmp_path / "out.csv")], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode != 0
+    assert result.stderr.count("not underdamped") == 1 and "1.25" in result.stderr
+    assert "PyObject_CallMethod" not in result.stderr and "controller: controller:" not in result.stderr

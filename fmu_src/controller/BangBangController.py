@@ -106,7 +106,7 @@ class BangBangController(Fmi2Slave):
     def exit_initialization_mode(self):
         problem = self._initialization_problem()
         if problem:
-            message = f"{self.instance_name}: cannot initialize BangBangController: {problem}"
+            message = f"cannot initialize BangBangController: {problem}"  # the host's logger names the instance
             self.log(message, Fmi2Status.error)
             raise ValueError(message)  # PythonFMU returns fmi2Fatal for an exception raised here
 
