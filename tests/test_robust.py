@@ -166,6 +166,45 @@ def test_sweep_on_the_plant_physics_touches_once_and_settles_at_fd(target_design
     assert worst_seen == pytest.approx(d.margin, abs=1e-6)  # the reported worst is a vertex, seen here too
 
 
+def test_every_faster_approach_up_to_the_papers_bounces_somewhere(target_designs):
+    """Bisection assumes the worst case only worsens with v_a: scanned here on the plant's physics, every
+    faster schedule of the family up to the paper's v_a bounces for some vertex scenario."""
+    d = target_designs[4]
+    vertices = scenarios(TARGET, 4, interior=0)
+    for v_a in np.linspace(d.v_approach, design(4, **PAPER).v_approach, 9)[1:]:
+        times = robust.family_schedule(4, v_a, **PAPER)
+        faster = robust.RobustDesign(4, v_a, times, d.levels, True, None, math.nan, None, TARGET)
+        assert max(plant_run(faster, PAPER, *s, stop=1.5)[0] for s in vertices) >= 2, v_a
+
+
+LIGHT = {"m": 2.5, "k": 400.0, "c": 3.0, "Fd": 2.0, "Qm": 15.0}
+CASES = {  # other plants, other bounds: (model, bounds, strategies that must have a robust design)
+    # zeta = 0.047, Fd/Qm = 0.13: +-5 % leaves the 3-step design at 40 % of the paper's and no 4-step one
+    "light-damping-5%": (LIGHT, (0.05, 0.05, 0.05, 0.002), (1, 2, 3)),
+    "light-damping-1%": (LIGHT, (0.01, 0.01, 0.01, 0.001), (1, 2, 3, 4)),
+    "zeta-0.3": ({"m": 1.0, "k": 100.0, "c": 6.0, "Fd": 5.0, "Qm": 10.0}, (0.03, 0.08, 0.1, 0.004), (1, 2, 3, 4)),
+    "zeta-0.55": ({"m": 1.0, "k": 100.0, "c": 11.0, "Fd": 5.0, "Qm": 10.0}, (0.05, 0.0, 0.0, 0.001), (1, 2, 3)),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_other_plants_and_bounds_on_the_plant_physics(case):
+    """Also where the paper's 3-step design lifts off (zeta = 0.55: the robust family goes slower) and the
+    4-step one does not exist; 300 interior scenarios each."""
+    model, bounds, feasible = CASES[case]
+    uncertainty = robust.Uncertainty(*bounds)
+    for strategy in (1, 2, 3, 4):
+        d = robust.robust_design(strategy, **model, uncertainty=uncertainty)
+        assert d.feasible == (strategy in feasible), (strategy, d.reason)
+        if not d.feasible:
+            continue
+        for e_m, e_k, e_c, delays in scenarios(uncertainty, changes_of(d), interior=300, seed=strategy):
+            impacts, fc_end, lowest = plant_run(d, model, e_m, e_k, e_c, delays, stop=8.0)
+            assert impacts == 1, (strategy, e_m, e_k, e_c, delays, lowest)
+            assert lowest >= d.margin - 1e-9
+            assert abs(fc_end - model["Fd"]) <= 0.01 * model["Fd"], (strategy, fc_end)
+
+
 def test_a_faster_approach_bounces_in_the_reported_worst_case(target_designs):
     d = target_designs[4]
     faster = 1.002 * d.v_approach

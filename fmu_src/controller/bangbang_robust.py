@@ -488,7 +488,7 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
         return result(math.nan, (), False,
                       f"the box reaches plants that are not underdamped (zeta up to {zeta_worst:.6g} >= 1), "
                       "outside the scope of these designs (0 <= zeta < 1)")
-    if not paper.feasible and strategy in (1, 2):
+    if not paper.feasible and strategy != 3:  # 3 steps can lift off at v3 and keep contact slower
         return result(math.nan, (), False, paper.reason)
     model = _Model(m, k, c, Fd, Qm)
     mkc = (m, k, c)
