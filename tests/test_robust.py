@@ -226,13 +226,13 @@ def test_the_papers_four_steps_bounces_in_the_box():
 def test_where_the_papers_schedule_holds_it_is_the_robust_one(target_designs, strategy):
     paper = design(strategy, **PAPER)
     d = target_designs[strategy]
-    assert [d.v_approach, *d.switch_times] == pytest.approx([paper.v_approach, *paper.switch_times], rel=1e-12)
+    assert (d.v_approach, d.switch_times) == (paper.v_approach, paper.switch_times)
     assert d.margin > 1.0
 
 
 def test_three_steps_keeps_one_impact_across_ten_percent():
     d = robust.robust_design(3, **PAPER, uncertainty=robust.Uncertainty(0.1, 0.1, 0.1, 0.0))
-    assert d.feasible and d.v_approach == pytest.approx(design(3, **PAPER).v_approach, rel=1e-12)
+    assert d.feasible and d.v_approach == design(3, **PAPER).v_approach
     assert d.margin > 1.0
 
 

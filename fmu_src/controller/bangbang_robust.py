@@ -36,10 +36,11 @@ family's range, found by bisection (worst decreases with v_a: a faster approach 
 Where the worst case lies.  Every vertex of the box combined with every vertex of the delay cube
 ({0, Lambda} per change) is evaluated; then, from the two worst of them, a coordinate search over the
 interior (each parameter and each delay in turn, on a grid of the whole range and then golden-section
-refinement) looks for a worse interior point.  Why vertices dominate here: the graze depth grows with the
-braking delay and with the approach energy relative to the braking force (larger m, smaller c, larger
-k for the force), each monotone over the box, and the switch delays after the first move the switches
-off the rebound's optimum, which costs amplitude quadratically, so the worst delay is an end of the range.
+refinement) looks for a worse interior point.  Why vertices dominate here: the dip deepens with a heavier
+plant (it brakes deeper), a stiffer one (it turns before the controller's t1, so the push starts off the
+amplitude minimum), a less damped one (less decay before the dip) and a later braking, each monotone over
+its range; a later switch after that moves a switch off the rebound's optimum, which costs amplitude
+quadratically, so its worst value is an end of its range.
 The coordinate search and an independent check (tests/test_robust.py: every vertex, and random interior
 plants with random delays, on the plant FMU's own physics) confirm it rather than assume it.  Bisection
 runs on the currently worst scenarios only and repeats the full search at the result until no other
@@ -340,10 +341,10 @@ def _four_step_schedule(model: _Model, v_a: float):
 
 
 class _Family:
-    """The schedules of one strategy on the model, v_a being the only free parameter (module docstring)."""
+    """The schedules of 3 or 4 steps on the model, v_a being the only free parameter (module docstring)."""
 
-    def __init__(self, strategy, model: _Model, v_paper: float):
-        self.strategy, self.model, self.v_paper = strategy, model, v_paper
+    def __init__(self, strategy, model: _Model):
+        self.strategy, self.model = strategy, model
         self._v2 = self._v3 = None
 
     @property
@@ -361,11 +362,6 @@ class _Family:
     def schedule(self, v_a):
         """Switch times from contact for approach ``v_a``; None where the strategy has no such schedule."""
         model = self.model
-        if self.strategy == 1:
-            paper = design(1, model.m, model.k, model.c, model.Fd, model.Qm)
-            return paper.switch_times if v_a == self.v_paper else None
-        if self.strategy == 2:
-            return (model.turn(v_a)[0],) if v_a == self.v2 else None
         if self.strategy == 3:
             if not self.v2 <= v_a <= self.v3:
                 return None
@@ -380,12 +376,12 @@ class _Family:
 
 
 def family_schedule(strategy, v_a, m, k, c, Fd, Qm):
-    """The switch times (from contact) ``robust_design`` would give ``strategy`` for approach ``v_a``: on the
-    model it ends at rest at x2d.  None outside the family's range (1 and 2 steps: only the paper's velocity;
-    3 steps: v2 to v3; 4 steps: from v3 up)."""
-    paper = design(strategy, m, k, c, Fd, Qm)
-    model = _Model(*map(float, (m, k, c, Fd, Qm)))
-    return _Family(int(strategy), model, paper.v_approach).schedule(v_a)
+    """The switch times (from contact) ``robust_design`` would give the 3- or 4-step ``strategy`` for approach
+    ``v_a``: on the model it ends at rest at x2d.  None outside the family's range (3 steps: v2 to v3;
+    4 steps: from v3 up).  1 and 2 steps have no such family: only the paper's velocity ends at rest."""
+    if strategy not in (3, 4):
+        raise ValueError(f"only the 3- and 4-step schedules have a free approach velocity, got strategy={strategy!r}")
+    return _Family(strategy, _Model(*map(float, (m, k, c, Fd, Qm)))).schedule(v_a)
 
 
 # --- the worst case ------------------------------------------------------------------------------------------
@@ -493,7 +489,7 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
     model = _Model(m, k, c, Fd, Qm)
     mkc = (m, k, c)
 
-    family = _Family(strategy, model, paper.v_approach)
+    family = _Family(strategy, model)
     schedule_at = family.schedule
 
     def check(v_a, full=True, active=None, interior=True):
@@ -508,12 +504,13 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
         return force, scenario, ranked, times
 
     zero = -_FORCE_RTOL * Qm
-    if strategy in (1, 2):
-        v_a = family.v_paper if strategy == 1 else family.v2
-        force, scenario, _, times = check(v_a)
+    if paper.feasible:  # the paper's design, wherever it holds across the bounds
+        force, scenario, _ = worst_case((levels, paper.switch_times), paper.v_approach, mkc, uncertainty)
         if force >= zero:
-            return result(v_a, times, True, None, force, scenario)
-        return result(v_a, times, False, _lift_off_reason(strategy, v_a, force, scenario), force, scenario)
+            return result(paper.v_approach, paper.switch_times, True, None, force, scenario)
+        if strategy in (1, 2):  # no other schedule of theirs ends at rest at x2d
+            return result(paper.v_approach, paper.switch_times, False,
+                          _lift_off_reason(strategy, paper.v_approach, force, scenario), force, scenario)
 
     v2, v3 = family.v2, family.v3
     if strategy == 3:
@@ -526,7 +523,7 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
         return result(math.nan, (), False,
                       f"even the slowest schedule of the family (v_a = {lo:.6g} m/s) loses contact: "
                       + _lift_off_reason(strategy, lo, force_lo, scenario_lo), force_lo, scenario_lo)
-    force_hi, scenario_hi, ranked_hi, times_hi = check(hi, interior=hi == lo)
+    force_hi, scenario_hi, ranked_hi, times_hi = check(hi, interior=False)
     if force_hi >= zero:
         return result(hi, times_hi, True, None, force_hi, scenario_hi)
     active = [s for _, s in ranked_hi[:4]] + [s for _, s in ranked_lo[:2]]
