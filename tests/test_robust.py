@@ -296,6 +296,8 @@ def test_cli_robust_table_and_json():
     assert "Robust designs" in table.stdout and "3.26984" in table.stdout and "3.54050" in table.stdout
     rows = json.loads(run_design(*bounds, "--json").stdout)
     assert [row["strategy"] for row in rows] == [1, 2, 3, 4]
+    readme = (REPO / "README.md").read_text()
+    assert f"$ python -m harness design {' '.join(bounds)}\n{table.stdout}```" in readme  # README shows it as is
     four = rows[3]
     assert four["tc"] == pytest.approx(0.41660, abs=5e-6)
     assert four["robust"]["v_approach"] >= 3.2 and four["robust"]["feasible"] is True
