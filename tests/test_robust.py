@@ -52,7 +52,8 @@ def plant_run(d, model, e_m, e_k, e_c, delays, stop=STOP):
     if d.levels[0] == 0.0:  # 1 step: no change at the contact
         changes = changes[1:]
     changes = [(t + delay, level) for (t, level), delay in zip(changes, delays, strict=True)]
-    assert all(a < b for (a, _), (b, _) in zip(changes, changes[1:]))
+    # the controller always outputs its newest level: one that arrives after a later one never applies
+    changes = [(t, level) for i, (t, level) in enumerate(changes) if all(t < later for later, _ in changes[i + 1:])]
     state, now, Q = start, 0.0, 0.0
     for at, level in changes:
         state, _ = physics.advance(state, Q, at - now, params)
@@ -184,6 +185,8 @@ CASES = {  # other plants, other bounds: (model, bounds, strategies that must ha
     "light-damping-1%": (LIGHT, (0.01, 0.01, 0.01, 0.001), (1, 2, 3, 4)),
     "zeta-0.3": ({"m": 1.0, "k": 100.0, "c": 6.0, "Fd": 5.0, "Qm": 10.0}, (0.03, 0.08, 0.1, 0.004), (1, 2, 3, 4)),
     "zeta-0.55": ({"m": 1.0, "k": 100.0, "c": 11.0, "Fd": 5.0, "Qm": 10.0}, (0.05, 0.0, 0.0, 0.001), (1, 2, 3)),
+    # zeta = 0.19, Fd/Qm = 0.055: the worst delay of the 3-step design's last change lies inside [0, Lambda]
+    "interior-worst": ({"m": 6.0, "k": 1400.0, "c": 34.0, "Fd": 3.6, "Qm": 65.0}, (0.07, 0.0, 0.08, 0.0023), (1, 2, 3)),
 }
 
 
@@ -198,6 +201,8 @@ def test_other_plants_and_bounds_on_the_plant_physics(case):
         assert d.feasible == (strategy in feasible), (strategy, d.reason)
         if not d.feasible:
             continue
+        if case == "interior-worst" and strategy == 3:
+            assert 0.1 * uncertainty.max_delay < d.worst.delays[2] < 0.99 * uncertainty.max_delay
         for e_m, e_k, e_c, delays in scenarios(uncertainty, changes_of(d), interior=300, seed=strategy):
             impacts, fc_end, lowest = plant_run(d, model, e_m, e_k, e_c, delays, stop=8.0)
             assert impacts == 1, (strategy, e_m, e_k, e_c, delays, lowest)

@@ -36,15 +36,17 @@ family's range, found by bisection (worst decreases with v_a: a faster approach 
 Where the worst case lies.  Every vertex of the box combined with every vertex of the delay cube
 ({0, Lambda} per change) is evaluated; then, from the two worst of them, a coordinate search over the
 interior (each parameter and each delay in turn, on a grid of the whole range and then golden-section
-refinement) looks for a worse interior point.  Why vertices dominate here: the dip deepens with a heavier
-plant (it brakes deeper), a stiffer one (it turns before the controller's t1, so the push starts off the
-amplitude minimum), a less damped one (less decay before the dip) and a later braking, each monotone over
-its range; a later switch after that moves a switch off the rebound's optimum, which costs amplitude
-quadratically, so its worst value is an end of its range.
+refinement) looks for a worse interior point.  For the paper's values the worst case is a vertex: the dip
+deepens with a heavier plant (it brakes deeper), a stiffer one (it turns before the controller's t1, so the
+push starts off the amplitude minimum), a less damped one (less decay before the dip) and a later braking,
+each monotone over its range.  Not always: where a phase ends near an extremum of Fc, how late its switch
+comes matters both ways, and the worst delay lies inside the range (zeta = 0.19, Fd/Qm = 0.055: the last
+change of the 3-step design; without the interior search that design bounces, tests/test_robust.py).
 The coordinate search and an independent check (tests/test_robust.py: every vertex, and random interior
-plants with random delays, on the plant FMU's own physics) confirm it rather than assume it.  Bisection
-runs on the currently worst scenarios only and repeats the full search at the result until no other
-scenario is worse.
+plants with random delays, on the plant FMU's own physics) are there so that no assumption is needed.
+v_a is bisected on the scenarios worst at the ends of the range, then the full search runs at the result;
+where the worst case has moved inside the box, the root of the full worst case is bracketed and refined
+(Illinois, bisection at kinks) and its feasible end returned.
 
 Standard library only (this module ships inside the controller FMU).
 """
@@ -59,6 +61,7 @@ from bangbang_design import design, minimum_contact_force, propagate_phase
 
 _FORCE_RTOL = 1e-12  # worst-case contact force counted as zero, relative to Qm (round-off of the closed forms)
 _VELOCITY_RTOL = 1e-10  # bisection stops at this relative width of v_a
+_FULL_SEARCH_VELOCITY_RTOL = 1e-8  # the same where every step is a full worst-case search (an interior one)
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -183,35 +186,39 @@ def scenario_force(schedule, v_approach, model, scenario):
 # --- one-dimensional helpers ---------------------------------------------------------------------------------
 
 
-def _root(f, lo, hi, f_lo=None, f_hi=None, xtol=0.0):
-    """A root of f in [lo, hi] with f(lo), f(hi) of opposite signs (Illinois; bisection when it stalls)."""
+def _bracket(f, lo, hi, f_lo=None, f_hi=None, xtol=0.0):
+    """Shrink [lo, hi], f(lo) and f(hi) of opposite signs, onto a root of f (Illinois; bisection where it
+    stalls, as at a kink); returns the final (lo, f_lo, hi, f_hi)."""
     f_lo = f(lo) if f_lo is None else f_lo
     f_hi = f(hi) if f_hi is None else f_hi
-    if f_lo == 0.0:
-        return lo
-    if f_hi == 0.0:
-        return hi
+    if f_lo == 0.0 or f_hi == 0.0:
+        return lo, f_lo, hi, f_hi
     if (f_lo > 0.0) == (f_hi > 0.0):
         raise ValueError(f"no sign change on [{lo!r}, {hi!r}]: f = {f_lo!r}, {f_hi!r}")
-    side = 0
+    side, weight_lo, weight_hi = 0, f_lo, f_hi
     for _ in range(200):
-        width = hi - lo
-        if width <= max(xtol, 4.0 * 2.2e-16 * max(abs(lo), abs(hi))):
+        if hi - lo <= max(xtol, 4.0 * 2.2e-16 * max(abs(lo), abs(hi))):
             break
-        x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        x = (lo * weight_hi - hi * weight_lo) / (weight_hi - weight_lo)
         if not lo < x < hi or side * side > 4:
             x, side = 0.5 * (lo + hi), 0
         fx = f(x)
         if fx == 0.0:
-            return x
+            return (x, fx, hi, f_hi) if (f_lo > 0.0) == (fx >= 0.0) else (lo, f_lo, x, fx)
         if (fx > 0.0) == (f_lo > 0.0):
-            lo, f_lo = x, fx
-            f_hi = f_hi * 0.5 if side == -1 else f_hi
+            lo, f_lo, weight_lo = x, fx, fx
+            weight_hi = weight_hi * 0.5 if side == -1 else weight_hi
             side = -1 if side >= 0 else side - 1
         else:
-            hi, f_hi = x, fx
-            f_lo = f_lo * 0.5 if side == 1 else f_lo
+            hi, f_hi, weight_hi = x, fx, fx
+            weight_lo = weight_lo * 0.5 if side == 1 else weight_lo
             side = 1 if side <= 0 else side + 1
+    return lo, f_lo, hi, f_hi
+
+
+def _root(f, lo, hi, f_lo=None, f_hi=None, xtol=0.0):
+    """A root of f in [lo, hi] with f(lo), f(hi) of opposite signs."""
+    lo, f_lo, hi, f_hi = _bracket(f, lo, hi, f_lo, f_hi, xtol)
     return lo if abs(f_lo) < abs(f_hi) else hi
 
 
@@ -425,7 +432,7 @@ def _interior_search(evaluate, start: Scenario, start_force: float, uncertainty:
         a, b = grid[max(i - 1, 0)], grid[min(i + 1, 6)]
         x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
         f1, f2 = along(x1), along(x2)
-        for _ in range(12):
+        for _ in range(10):
             if f1 < f2:
                 b, x2, f2 = x2, x1, f1
                 x1 = b - _GOLDEN * (b - a)
@@ -518,6 +525,7 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
     else:
         lo = v3
         hi = max(paper.v_approach, v3) if paper.feasible else 2.0 * v3
+    lo_start = lo
     force_lo, scenario_lo, ranked_lo, times_lo = check(lo, interior=False)
     if force_lo < zero:
         return result(math.nan, (), False,
@@ -527,20 +535,35 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
     if force_hi >= zero:
         return result(hi, times_hi, True, None, force_hi, scenario_hi)
     active = [s for _, s in ranked_hi[:4]] + [s for _, s in ranked_lo[:2]]
-    for _ in range(20):
-        while hi - lo > _VELOCITY_RTOL * hi:
-            middle = 0.5 * (lo + hi)
-            if check(middle, full=False, active=active)[0] >= zero:
-                lo = middle
-            else:
-                hi = middle
-        force, scenario, ranked, times = check(lo)
-        if force >= zero:
-            return result(lo, times, True, None, force, scenario)
-        active += [s for _, s in ranked[:2]]
-        hi = lo
-        lo = v3 if strategy == 4 else v2
-    raise RuntimeError("the worst-case search did not settle")  # pragma: no cover - never seen
+    while hi - lo > _VELOCITY_RTOL * hi:  # on the scenarios worst at the ends
+        middle = 0.5 * (lo + hi)
+        if check(middle, full=False, active=active)[0] >= zero:
+            lo = middle
+        else:
+            hi = middle
+    force, scenario, _, times = check(lo)
+    if force >= zero:
+        return result(lo, times, True, None, force, scenario)
+    # The worst case moved inside the box as v_a changed (an interior delay, say): bracket the root of the
+    # full worst case below, then regula falsi (Illinois) on it, returning the feasible end.
+    family_low = lo_start
+    probe = lo * (1.0 - 1e-4)
+    slope = (check(probe, full=False, active=active)[0] - check(lo, full=False, active=active)[0]) / (lo - probe)
+    hi, f_hi = lo, force
+    step = 2.0 * -force / slope if slope < 0.0 else 1e-3 * lo
+    while True:
+        lo = max(hi - step, family_low)
+        f_lo, scenario_lo, _, times_lo = check(lo)
+        if f_lo >= zero:
+            break
+        if lo == family_low:
+            return result(math.nan, (), False, "even the slowest schedule of the family loses contact: "
+                          + _lift_off_reason(strategy, lo, f_lo, scenario_lo), f_lo, scenario_lo)
+        hi, f_hi, step = lo, f_lo, 4.0 * step
+    lo, f_lo, hi, f_hi = _bracket(lambda v: check(v)[0] - zero, lo, hi, f_lo - zero, f_hi - zero,
+                                  xtol=_FULL_SEARCH_VELOCITY_RTOL * hi)
+    force, scenario, _, times = check(lo)
+    return result(lo, times, True, None, force, scenario)
 
 
 def _lift_off_reason(strategy, v_a, force, scenario):
