@@ -58,37 +58,16 @@ def design_table(m=1.0, k=100.0, c=2.0, Fd=5.0, Qm=10.0) -> list[Design]:
 
 
 def three_level_schedule(v_a, m, k, c, Fd, Qm):
-    """EXTENSION (not in the paper). Switch times (t1, t2) of -Qm, +Qm, Fd that end at rest at x2d, for v2 <= v_a < v3.
+    """EXTENSION (not in the paper). Switch times (t1, t2) of -Qm, +Qm, Fd that end at rest at x2d, for v2 <= v_a <= v3.
 
     t1 is no longer the instant x2' = 0: braking continues into the rebound until the +Qm phase that
-    follows has its next maximum of x2 exactly at x2d (so x2(t2) = x2d, x2'(t2) = 0).
+    follows has its next maximum of x2 exactly at x2d (so x2(t2) = x2d, x2'(t2) = 0).  The robust design's
+    3-step family (``bangbang_robust.family_schedule``).
     """
-    propagate = bangbang_design.propagate_phase
-    wn, sigma = math.sqrt(k / m), c / (2.0 * m)
-    wd = math.sqrt(wn**2 - sigma**2)
-    f0, x2d = Qm / k, -Fd / k
-    t_turn = math.atan2(wd * v_a, wn**2 * f0 + sigma * v_a) / wd  # eq. (18)
-    theta_maximum = -math.atan2(sigma, wd)  # phase angle of every maximum of x2 under +Qm
-
-    def braked(t1):
-        return propagate(0.0, -v_a, -Qm, t1, m, k, c)
-
-    def time_to_maximum(x, v):
-        # y = x2 + f0 = R cos(theta), y' + sigma y = -wd R sin(theta); a gap of ~2 pi is round-off at 0.
-        y = x + f0
-        gap = (theta_maximum - math.atan2(-(v + sigma * y) / wd, y)) % (2.0 * math.pi)
-        return 0.0 if gap > 2.0 * math.pi - 1e-12 else gap / wd
-
-    def peak_error(t1):
-        x, v = braked(t1)
-        return propagate(x, v, Qm, time_to_maximum(x, v), m, k, c)[0] - x2d
-
-    if peak_error(t_turn) >= 0.0:  # v_a <= v2: the 2-step schedule, +Qm phase of zero length
-        return t_turn, t_turn
-    # After its turning point the braked x2 rises through x2d before its own maximum (beyond +f0).
-    t_cross = brentq(lambda t: braked(t)[0] - x2d, t_turn, t_turn + math.pi / wd, xtol=1e-300, rtol=1e-14)
-    t1 = brentq(peak_error, t_turn, t_cross, xtol=1e-300, rtol=1e-14)
-    return t1, t1 + time_to_maximum(*braked(t1))
+    times = bangbang_robust.family_schedule(3, v_a, m, k, c, Fd, Qm)
+    if times is None:
+        raise ValueError(f"no 3-level schedule ends at rest at x2d for v_a = {v_a!r} m/s (outside v2 to v3)")
+    return times
 
 
 def _minimum_force(levels, switch_times, v_a, m, k, c):
