@@ -62,11 +62,11 @@ def plant_run(d, model, e_m, e_k, e_c, delays, stop=STOP):
     return state.impacts, physics.contact_force(state, params), state.min_contact_force
 
 
-def model_trajectory(levels, switch_times, v_a, m, k, c, lead, samples=4000):
-    """(x2, x2') at the last level change and min Fc up to it, every change ``lead`` late: matrix exponential
-    of x' = A x + b for each phase, sampled."""
+def model_trajectory(levels, switch_times, v_a, m, k, c, samples=4000):
+    """(x2, x2') at the last level change and min Fc up to it: matrix exponential of x' = A x + b for each
+    phase, sampled."""
     A = np.array([[0.0, 1.0], [-k / m, -c / m]])
-    changes = [(0.0, 0.0)] + [(t + lead, q) for t, q in zip((0.0, *switch_times), levels)]
+    changes = [(0.0, 0.0)] + list(zip((0.0, *switch_times), levels))
     state, lowest = np.array([0.0, -v_a]), math.inf
     for (start, Q), (end, _) in zip(changes, changes[1:]):
         if end <= start:
@@ -144,7 +144,7 @@ def test_four_steps_reaches_the_target_speed(target_designs):
 def test_the_design_ends_at_rest_on_the_model(target_designs, strategy):
     d = target_designs[strategy]
     m, k, c, Fd = (PAPER[n] for n in ("m", "k", "c", "Fd"))
-    (x, v), lowest = model_trajectory(d.levels, d.switch_times, d.v_approach, m, k, c, 0.0, samples=400)
+    (x, v), lowest = model_trajectory(d.levels, d.switch_times, d.v_approach, m, k, c, samples=400)
     assert x == pytest.approx(-Fd / k, abs=1e-9) and v == pytest.approx(0.0, abs=1e-8)
     assert lowest > 0.0
 

@@ -61,7 +61,7 @@ from bangbang_design import design, minimum_contact_force, propagate_phase
 
 _FORCE_RTOL = 1e-12  # worst-case contact force counted as zero, relative to Qm (round-off of the closed forms)
 _VELOCITY_RTOL = 1e-10  # bisection stops at this relative width of v_a
-_FULL_SEARCH_VELOCITY_RTOL = 1e-8  # the same where every step is a full worst-case search (an interior one)
+_FULL_SEARCH_VELOCITY_RTOL = 1e-7  # the same where every step is a full worst-case search (an interior one)
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -548,9 +548,9 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
     # full worst case below, then regula falsi (Illinois) on it, returning the feasible end.
     family_low = lo_start
     probe = lo * (1.0 - 1e-4)
-    slope = (check(probe, full=False, active=active)[0] - check(lo, full=False, active=active)[0]) / (lo - probe)
+    derivative = (check(lo, full=False, active=active)[0] - check(probe, full=False, active=active)[0]) / (lo - probe)
     hi, f_hi = lo, force
-    step = 2.0 * -force / slope if slope < 0.0 else 1e-3 * lo
+    step = 2.0 * force / derivative if derivative < 0.0 else 1e-3 * lo  # twice the linear estimate
     while True:
         lo = max(hi - step, family_low)
         f_lo, scenario_lo, _, times_lo = check(lo)
