@@ -37,6 +37,7 @@ SSP_NAME = "ApproachAndTouch.ssp"  # plant + controller as an SSP system, built 
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest date a zip entry can hold
 # Name-based (uuid5) GUIDs from the SHA-256 of an FMU's content live in this namespace.
 GUID_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "https://github.com/approach-and-touch-fmu/guid")
+SSP_FIXED_STEP = 1e-3  # the SSP's second parameter set keeps one impact in fixed-step hosts up to this step [s]
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,8 @@ class Model:
 MODELS = (
     Model("ContactPlant", "plant", ("contact_plant_physics", "contact_plant_pythonfmu", "contact_plant_roots")),
     Model("BangBangController", "controller",
-          ("bangbang_design", "bangbang_pythonfmu", "bangbang_roots", "bangbang_schedule")),
+          ("bangbang_design", "bangbang_pythonfmu", "bangbang_robust", "bangbang_roots",
+           "bangbang_schedule")),
 )
 
 
@@ -143,11 +145,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def build_ssp(dest: Path, fmus: dict[str, Path]) -> Path:
-    """The coupled system as an SSP 1.0 package, ``SSP_NAME`` beside the FMUs (the 4-step case)."""
+    """The coupled system as an SSP 1.0 package, ``SSP_NAME`` beside the FMUs (the 4-step case, and a second
+    parameter set designed for fixed-step hosts with a step up to ``SSP_FIXED_STEP``)."""
     from harness.ssp import approach_and_touch_ssp
 
     return approach_and_touch_ssp(dest / SSP_NAME, strategy=4, plant_fmu=fmus["ContactPlant"],
-                                  controller_fmu=fmus["BangBangController"])
+                                  controller_fmu=fmus["BangBangController"], fixed_step=SSP_FIXED_STEP)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ no location, like the masters this one is compared with.
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import math
 import shutil
@@ -170,17 +171,22 @@ def release(slave: FMU2Slave) -> None:
 
 
 def release_exit_guard(slave: FMU2Slave) -> None:
-    """Empty the static ``PyState`` pointer of a PythonFMU 0.7.0 binary (other FMUs: nothing to do).
+    """Have Python's exit empty the static ``PyState`` pointer of a PythonFMU 0.7.0 binary (other FMUs:
+    nothing to do), once per library.
 
     Such a library is never unloaded, and at process exit that pointer is freed by one destructor and then
-    written by another (README, Known limits); calling the exported ``finalizePythonInterpreter`` now leaves
-    both with nothing to do.  In a Python process it only deletes PythonFMU's idle guard object (the
-    interpreter is Python's own); the library's next instantiation makes a new one.
+    written by another (README, Known limits); calling the exported ``finalizePythonInterpreter`` first, while
+    Python finalizes, leaves both with nothing to do.  Not at once: called after every freed instance while
+    the process goes on, it made the garbage collector crash later (a test session segfaulted in 3 of 3 runs).
     """
     release_guard = getattr(slave.dll, "finalizePythonInterpreter", None)
-    if release_guard is not None:
+    if release_guard is not None and id(slave.dll) not in _GUARDED_LIBRARIES:
+        _GUARDED_LIBRARIES[id(slave.dll)] = slave.dll  # kept: the library stays loaded anyway
         release_guard.restype = None
-        release_guard()
+        atexit.register(release_guard)
+
+
+_GUARDED_LIBRARIES: dict[int, object] = {}
 
 
 def _split(qualified: str) -> tuple[str, str]:
