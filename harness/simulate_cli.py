@@ -14,7 +14,8 @@ from pathlib import Path
 
 from harness.cli_util import parse_start_values
 from harness.master import MAX_STEPS, Master, MasterError, StartValueError
-from harness.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path, write_csv, write_json
+from harness.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path
+from harness.results_io import column_types, column_units, write_csv, write_stats_json
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
 from harness.ssp import ssp_system
 
@@ -78,7 +79,9 @@ def register_cli(subparsers) -> None:
     parser.add_argument("--plant-fmu", type=Path, default=PLANT_FMU, help="swap in another plant FMU")
     parser.add_argument("--controller-fmu", type=Path, default=CONTROLLER_FMU, help="swap in another controller FMU")
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help=f"CSV (default {DEFAULT_OUTPUT})")
-    parser.add_argument("--stats-json", type=Path, help="write run statistics and located events as JSON")
+    parser.add_argument("--stats-json", type=Path,
+                        help="write the run's statistics as JSON (settings, FMUs with GUID and SHA-256, versions, "
+                             "events, counts, final values; schema: docs/stats.schema.json)")
     parser.add_argument("--plot", type=Path, help="write the figure, .png, .pdf or .svg (default: the CSV's name "
                                                   "with .png)")
     parser.add_argument("--no-plot", action="store_true", help="write no figure")
@@ -153,13 +156,18 @@ class _Signals:
         os.close(self._writer)
 
 
-def _write_partial(args, result) -> str:
+def _write_result(path: Path, values, system) -> None:
+    """The CSV and, beside it, its units and types (``<name>.units.json``)."""
+    write_csv(path, values, units=column_units(values, system), types=column_types(values, system))
+
+
+def _write_partial(args, result, system) -> str:
     """Write what a stopped run recorded to <output>.incomplete.csv; the line telling the user."""
     if result is None or not len(result.values):
         return "nothing was recorded"
     partial = _incomplete_path(args.output)
     try:
-        write_csv(partial, result.values)
+        _write_result(partial, result.values, system)
     except OSError as error:
         return f"the results recorded until then could not be written to {partial}: {error}"
     return (f"the results recorded until then (t = {float(result.values['time'][-1])!r} s) are in {partial} "
@@ -208,7 +216,7 @@ def _run(args, parser, signals, folders) -> int:
         code = signals.exit_code if signals is not None and signals.received is not None else 1
         print(f"error: {error}", file=sys.stderr)
         try:
-            print(_write_partial(args, error.result), file=sys.stderr)
+            print(_write_partial(args, error.result, system), file=sys.stderr)
         finally:
             master.remove_extracted()
             for folder in folders:
@@ -230,7 +238,10 @@ def _run(args, parser, signals, folders) -> int:
         except StartValueError as error:
             parser.error(str(error))
         except MasterError as error:
-            told = _write_partial(args, error.result)
+            told = _write_partial(args, error.result, system)
+            if args.stats_json:
+                write_stats_json(args.stats_json, error.result, master, args.start_time, args.stop_time,
+                                 error=str(error))
             if error.stopped_by in ("SIGINT", "SIGTERM"):
                 print(f"{error}; {told}", file=sys.stderr)
                 return signals.exit_code
@@ -246,7 +257,7 @@ def _run(args, parser, signals, folders) -> int:
     strategy = next((int(i.start_values["strategy"]) for i in system.instances
                      if i.name == "controller" and "strategy" in i.start_values), args.strategy)
     try:
-        _write_outputs(args, result, strategy)
+        _write_outputs(args, result, strategy, system, master)
     except BrokenPipeError:  # the reader of the summary went away: python -m harness ends quietly
         raise
     except OSError as error:  # e.g. a full disk: the target keeps what it held before
@@ -255,8 +266,10 @@ def _run(args, parser, signals, folders) -> int:
     return 0
 
 
-def _write_outputs(args, result, strategy) -> None:
-    write_csv(args.output, result.values)
+def _write_outputs(args, result, strategy, system, master) -> None:
+    _write_result(args.output, result.values, system)
+    if args.stats_json:  # before the summary: a summary that cannot be printed loses no file
+        write_stats_json(args.stats_json, result, master, args.start_time, args.stop_time)
     stats = result.statistics
     print(f"wrote {args.output} ({len(result.values)} rows, {args.start_time} to {args.stop_time} s, "
           f"h = {args.step} s, {'fixed step' if args.fixed_step else 'event location'})")
@@ -268,7 +281,6 @@ def _write_outputs(args, result, strategy) -> None:
         what = {1: "rising", -1: "falling", 0: "switch"}[event.direction]
         print(f"  {event.kind} event at t = {event.time:.12f} s: {event.indicator} ({what})")
     if args.stats_json:
-        write_json(args.stats_json, {**stats.as_dict(), "parameters": result.parameters})
         print(f"wrote {args.stats_json}")
     if not args.no_plot:
         from harness.plots import plot_approach_and_touch

@@ -26,7 +26,9 @@ def test_simulate_writes_csv_stats_and_figure(tmp_path):
     assert data.dtype.names[0] == "time" and "plantimpacts" in data.dtype.names  # genfromtxt drops the dots
     assert data["plantimpacts"][-1] == 1
     summary = json.loads(stats.read_text())
-    assert summary["rollbacks"] == 1 and [e["kind"] for e in summary["events"]] == ["state"] + ["time"] * 3
+    assert summary["counts"]["rollbacks"] == 1 and [e["kind"] for e in summary["events"]] == ["state"] + ["time"] * 3
+    assert summary["schema_version"] == 1 and summary["complete"] and summary["final_values"]["plant.impacts"] == 1
+    assert json.loads((tmp_path / "r.units.json").read_text())["units"]["plant.Fc"] == "N"
     assert figure.stat().st_size > 20_000 and figure.read_bytes()[:4] == b"\x89PNG"
     assert PLANT_FMU.exists() and CONTROLLER_FMU.exists()
 

@@ -246,18 +246,29 @@ def test_an_unwritable_folder_is_a_usage_error(tmp_path):
     assert "not writable" in done.stderr
 
 
-def _half_then_fail(path, values):
-    with open(path, "w") as handle:
-        handle.write("time,plant.x1\n0.0,")
-    raise OSError(28, "No space left on device")
+class _HalfThenFail:
+    """``open`` for the output writer: the file it opens takes half a line, then the disk is full."""
+
+    def __init__(self, path, mode="r", **options):
+        self.handle = open(path, mode, **options)  # noqa: SIM115 - closed in __exit__
+
+    def __enter__(self):
+        return self
+
+    def write(self, text):
+        self.handle.write(text[: len(text) // 2])
+        raise OSError(28, "No space left on device")
+
+    def __exit__(self, *exc):
+        self.handle.close()
 
 
 def test_a_failed_write_leaves_the_previous_file_and_no_fragment(tmp_path, monkeypatch, capsys):
-    import fmpy.util
+    import harness.outputs
 
     out = tmp_path / "r.csv"
     out.write_text("an earlier good result")
-    monkeypatch.setattr(fmpy.util, "write_csv", _half_then_fail)
+    monkeypatch.setattr(harness.outputs, "open", _HalfThenFail, raising=False)
     assert main(["simulate", "--no-plot", "--output", str(out)]) == 1
     assert "cannot write the results: [Errno 28] No space left on device" in capsys.readouterr().err
     assert out.read_text() == "an earlier good result"

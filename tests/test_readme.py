@@ -13,9 +13,7 @@ says how the block is checked, several separated by ";":
 * ``<!-- readme-test: same output as `COMMAND` -->`` (before a runnable block): it prints what COMMAND prints;
 * ``<!-- readme-test: checked by tests/FILE.py::TEST -->``: not run here (long-running); TEST must exist;
 * ``<!-- readme-test: not run: REASON -->``: a synopsis, or a command this environment stands in for;
-* ``<!-- readme-test: may crash at exit -->``: the block passes with a SIGSEGV or SIGABRT at process exit
-  when everything it prints matched (the README explains the crash).  An unmarked block that dies so is
-  run again, up to three runs in all.
+* every block that runs must exit with status 0: a crash at exit fails it.
 
 A block whose lines start with ``$ `` is a transcript: the commands after ``$ `` and then what they print.
 Any other block without a marker must be a shell block (no language, ``sh``, ``bash``, ``console``) or a
@@ -27,7 +25,6 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import signal
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -39,9 +36,6 @@ ROOT = Path(__file__).resolve().parent.parent
 DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "fmu_src").glob("*/README.md"))]
 SHELL = ("", "sh", "bash", "shell", "console")
 MARKER = re.compile(r"<!--\s*readme-test:(.*?)-->", re.DOTALL)
-CRASH_AT_EXIT = {-signal.SIGSEGV, -signal.SIGABRT, 128 + signal.SIGSEGV, 128 + signal.SIGABRT}
-CRASH_MESSAGE = re.compile(r"(corrupted |double free|free\(\)|malloc|munmap_chunk|realloc\(\)|Segmentation fault"
-                           r"|Aborted)")
 TIMEOUT = 600
 
 
@@ -105,11 +99,6 @@ def matches(expected: str, printed: str) -> bool:
     want, got = lines(expected), lines(printed)
     return len(want) == len(got) and all(
         re.fullmatch(".*?".join(re.escape(part) for part in w.split("...")), g) for w, g in zip(want, got))
-
-
-def without_crash_messages(printed: str) -> str:
-    """What a process printed, without the C library's last words of a crash (e.g. glibc's heap checks)."""
-    return "\n".join(line for line in printed.splitlines() if not CRASH_MESSAGE.match(line))
 
 
 # what a clone does not have: git's own files, and what .gitignore keeps out of it
@@ -176,20 +165,11 @@ def test_readme_block(block: Block, clone: Path):
     assert block.language in (*SHELL, "python"), (
         f"{block.name}: a {block.language!r} block needs a readme-test marker (see tests/test_readme.py)")
     done, expected = run_block(block, clone)
-    may_crash = block.marker("may crash at exit") is not None
-    for _ in range(2):
-        if done.returncode not in CRASH_AT_EXIT or may_crash:
-            break
-        # A process that loaded PythonFMU libraries now and then dies in the interpreter's finalization
-        # (README, Reliability: measured 1 in 6 to 1 in 12): once may be that, three times is the block.
-        print(f"{block.name}: exit status {done.returncode}, run again:\n{done.stdout}")
-        done, expected = run_block(block, clone)
-    crashed_late = may_crash and done.returncode in CRASH_AT_EXIT
-    assert done.returncode == 0 or crashed_late, (
+    # every block exits cleanly: a crash at exit (PythonFMU's, README Known limits) is a failure
+    assert done.returncode == 0, (
         f"{block.name} failed (exit status {done.returncode}):\n{block.text}\n---\n{done.stdout}")
-    printed = without_crash_messages(done.stdout) if crashed_late else done.stdout
     if expected is not None:
-        assert matches(expected, printed), f"{block.name} prints\n{done.stdout}\nbut the README says\n{expected}"
+        assert matches(expected, done.stdout), f"{block.name} prints\n{done.stdout}\nbut the README says\n{expected}"
     same_as = block.marker("same output as")
     if same_as is not None:
         other = run_shell(same_as.strip("`"), clone)
@@ -198,7 +178,7 @@ def test_readme_block(block: Block, clone: Path):
 
 
 def test_markers_are_understood():
-    known = ("output", "output of", "same output as", "checked by", "not run", "may crash at exit")
+    known = ("output", "output of", "same output as", "checked by", "not run")
     for block in BLOCKS:
         for marker in block.markers:
             assert marker.startswith(known), f"{block.name}: unknown readme-test marker {marker!r}; known: {known}"
