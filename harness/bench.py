@@ -330,6 +330,9 @@ def register_cli(subparsers) -> None:
     parser.add_argument("--quick", action="store_true", help="fewer points and runs (a smoke test, < 1 min)")
     parser.add_argument("--output", type=Path, help="write the measurements as JSON")
     parser.add_argument("--plot", type=Path, help="write the work-precision diagram (PNG)")
+    parser.add_argument("--loop", action="store_true",
+                        help="measure the master's own cost instead: its loop against a bare FMU2Slave loop on the "
+                             "same steps, location trials per state event, a simulate process's CPU time")
     parser.add_argument("--from-json", type=Path, metavar="FILE",
                         help="measure nothing: print the table of, and plot, the measurements in FILE (written by "
                              "--output)")
@@ -337,6 +340,15 @@ def register_cli(subparsers) -> None:
 
 
 def run_bench_cli(args, parser) -> int:
+    if args.loop:
+        from harness.bench_loop import run_loop_bench
+
+        print("the master's own cost, measured side by side (medians of 5):", flush=True)
+        results = run_loop_bench(repeats=2 if args.quick else 5)
+        if args.output:
+            write_json(args.output, results)
+            print(f"wrote {args.output}")
+        return 0
     if args.from_json is not None:
         if args.quick or args.output:
             parser.error("--from-json measures nothing: --quick and --output do not apply")

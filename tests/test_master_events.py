@@ -253,3 +253,24 @@ def test_locate_tries_a_guess_first_and_verifies_it(guess_error):
         assert trials == 2
     else:
         assert trials <= unguided + 2
+
+
+@pytest.mark.parametrize(("strategy", "start_values", "stop"), [
+    (4, {}, 1.0),  # the paper's Fig. 6
+    (0, {"plant.delta": 0.2, "plant.c": 0.0, "controller.c": 0.0}, 10.0),  # Fig. 2 with an elastic bumper
+])
+def test_event_hints_cut_the_trials_per_state_event_and_keep_the_instants(built_fmus, strategy, start_values, stop):
+    from dataclasses import replace
+
+    from harness.scenario import approach_and_touch_system
+
+    system = approach_and_touch_system(strategy, start_values, built_fmus["ContactPlant"],
+                                       built_fmus["BangBangController"])
+    hinted = Master(system, step=1e-2).simulate(0.0, stop).statistics
+    unhinted = Master(replace(system, event_hints=[]), step=1e-2).simulate(0.0, stop).statistics
+    assert hinted.location_trials / hinted.rollbacks <= 4.0  # measured 2.00 for both
+    assert unhinted.location_trials / unhinted.rollbacks >= 8.0  # measured 9 and 17.9
+    assert [e.kind for e in hinted.events] == [e.kind for e in unhinted.events]
+    assert len([e for e in hinted.events if e.kind == "state"]) >= (1 if strategy else 20)
+    for a, b in zip(hinted.events, unhinted.events):
+        assert a.indicator == b.indicator and abs(a.time - b.time) <= 1e-10

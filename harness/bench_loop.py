@@ -1,0 +1,149 @@
+"""``python -m harness bench --loop``: what this master costs beyond the FMU calls, measured side by side.
+
+Three figures, each from runs alternated in one process (or, for the command line, one after the other in
+child processes), medians of ``repeats``:
+
+* the master's stepping loop (``Statistics.loop_seconds``: first exchange to last row, rollback and event
+  location included) against a bare FMU2Slave loop over the very same communication steps (FMUs loaded once
+  and reset, then per step: exchange Fc and Q, doStep both; no state saving, no recording), at h = 1e-3 and
+  1e-2 on the 4-step scenario;
+* location trials per state event on the 4-step scenario and on the paper's Fig. 2 case with an elastic
+  bumper (c = 0: many impacts), with the event instants;
+* the CPU time of a ``python -m harness simulate --no-plot`` process against the same command run the way
+  the code path before the lazy imports and the standard-library FMUs ran it: every command's modules
+  imported first, and ``scipy.optimize`` and numpy, which the FMUs imported then.
+"""
+
+from __future__ import annotations
+
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from harness.master import Master
+from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
+
+OLD_CODE_PATH_IMPORTS = ("harness.bench", "harness.design", "harness.figures", "harness.reference",
+                         "harness.simulate_cli", "scipy.optimize", "numpy")
+
+
+class _BareSlave:
+    """One FMU, loaded once, driven with FMPy's FMU2Slave and nothing else."""
+
+    def __init__(self, path: Path, name: str):
+        description = read_model_description(str(path))
+        self.folder = extract(str(path))
+        self.refs = {v.name: v.valueReference for v in description.modelVariables}
+        self.slave = FMU2Slave(guid=description.guid, unzipDirectory=self.folder,
+                               modelIdentifier=description.coSimulation.modelIdentifier, instanceName=name)
+        self.slave.instantiate()
+
+    def close(self) -> None:
+        self.slave.terminate()
+        self.slave.fmi2FreeInstance(self.slave.component)
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _bare_loop_seconds(plant: _BareSlave, controller: _BareSlave, steps: list[float]) -> float:
+    p, c = plant.refs, controller.refs
+    for bare in (plant, controller):
+        bare.slave.reset()
+        bare.slave.setupExperiment(startTime=0.0, stopTime=1.0)
+        bare.slave.enterInitializationMode()
+    controller.slave.setInteger([c["strategy"]], [4])
+    controller.slave.exitInitializationMode()
+    (v_approach,) = controller.slave.getReal([c["v_approach"]])
+    plant.slave.setReal([p["x1_start"], p["delta"], p["v_start"]], [0.0, 0.1, v_approach])
+    plant.slave.exitInitializationMode()
+    fc, q, fc_in, q_in = [p["Fc"]], [c["Q"]], [c["Fc"]], [p["Q"]]
+    started = time.perf_counter()
+    t = 0.0
+    for h in steps:
+        controller.slave.setReal(fc_in, plant.slave.getReal(fc))
+        plant.slave.setReal(q_in, controller.slave.getReal(q))
+        plant.slave.doStep(t, h)
+        controller.slave.doStep(t, h)
+        t += h
+    return time.perf_counter() - started
+
+
+def loop_overhead(step: float, repeats: int) -> dict:
+    """Median master loop and bare loop seconds over the master's own communication steps."""
+    system = approach_and_touch_system(4)
+    nominal = Master(system, step=step).simulate(0.0, 1.0)
+    steps = np.diff(np.unique(nominal.values["time"])).tolist()
+    plant, controller = _BareSlave(PLANT_FMU, "plant"), _BareSlave(CONTROLLER_FMU, "controller")
+    master_seconds, bare_seconds = [], []
+    try:
+        for _ in range(repeats):
+            master_seconds.append(Master(system, step=step).simulate(0.0, 1.0).statistics.loop_seconds)
+            bare_seconds.append(_bare_loop_seconds(plant, controller, steps))
+    finally:
+        plant.close()
+        controller.close()
+    master, bare = statistics.median(master_seconds), statistics.median(bare_seconds)
+    return {"step": step, "communication_steps": len(steps), "master_loop_s": master, "bare_loop_s": bare,
+            "ratio": master / bare}
+
+
+def trials_per_event() -> list[dict]:
+    cases = {"4-step (Fig. 6)": (4, {}, 1.0),
+             "Fig. 2, c = 0": (0, {"plant.delta": 0.2, "plant.c": 0.0, "controller.c": 0.0}, 10.0)}
+    rows = []
+    for name, (strategy, start_values, stop) in cases.items():
+        stats = Master(approach_and_touch_system(strategy, start_values), step=1e-2).simulate(0.0, stop).statistics
+        state_events = [e for e in stats.events if e.kind == "state"]
+        rows.append({"case": name, "state_events": len(state_events), "rollbacks": stats.rollbacks,
+                     "location_trials": stats.location_trials,
+                     "trials_per_event": stats.location_trials / max(1, stats.rollbacks),
+                     "first_events": [e.time for e in state_events[:3]]})
+    return rows
+
+
+def _child_cpu_seconds(command: list[str]) -> float:
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    subprocess.run(command, check=True, capture_output=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def cli_cpu(repeats: int) -> dict:
+    with tempfile.TemporaryDirectory() as folder:
+        arguments = ["simulate", "--no-plot", "--output", str(Path(folder) / "r.csv")]
+        today = [sys.executable, "-m", "harness", *arguments]
+        old = [sys.executable, "-c", "import importlib, sys; "
+               f"[importlib.import_module(m) for m in {OLD_CODE_PATH_IMPORTS!r}]; "
+               f"from harness.__main__ import main; sys.exit(main({arguments!r}))"]
+        now, before = [], []
+        for _ in range(repeats):
+            now.append(_child_cpu_seconds(today))
+            before.append(_child_cpu_seconds(old))
+    return {"cpu_s": statistics.median(now), "old_code_path_cpu_s": statistics.median(before),
+            "ratio": statistics.median(now) / statistics.median(before)}
+
+
+def run_loop_bench(repeats: int = 5) -> dict:
+    results = {"loop": [], "events": trials_per_event(), "cli": None}
+    for step in (1e-3, 1e-2):
+        row = loop_overhead(step, repeats)
+        results["loop"].append(row)
+        print(f"  h = {step:g} s: master loop {row['master_loop_s'] * 1e3:.1f} ms, bare FMU2Slave loop "
+              f"{row['bare_loop_s'] * 1e3:.1f} ms over the same {row['communication_steps']} steps: "
+              f"{row['ratio']:.2f}x", flush=True)
+    for row in results["events"]:
+        print(f"  {row['case']}: {row['state_events']} state events, {row['location_trials']} location trials, "
+              f"{row['trials_per_event']:.2f} per event", flush=True)
+    results["cli"] = cli_cpu(repeats)
+    cli = results["cli"]
+    print(f"  simulate --no-plot: {cli['cpu_s']:.2f} s CPU, the old code path {cli['old_code_path_cpu_s']:.2f} s: "
+          f"{100 * cli['ratio']:.0f} %", flush=True)
+    return results
