@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 
-from harness import bench, design, figures, reference, simulate_cli
+from harness import bench, design, figures, memcheck, reference, simulate_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,6 +17,7 @@ def build_parser() -> argparse.ArgumentParser:
     reference.register_cli(commands)
     figures.register_cli(commands)
     bench.register_cli(commands)
+    memcheck.register_cli(commands)
     return parser
 
 

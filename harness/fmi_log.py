@@ -28,20 +28,55 @@ class LogMessage:
 
 
 class FmiLog:
-    """An fmi2CallbackFunctions whose logger appends every message to ``self.messages``.
+    """The messages of one co-simulation: ``self.messages``, in the order the FMUs logged them.
 
-    Keep the object alive as long as the FMU instance that uses ``self.callbacks``.
+    ``callbacks`` is an fmi2CallbackFunctions that logs here; keep this object alive as long as any FMU
+    instance created with it.  Instances that outlive one co-simulation (``harness.fmu_cache``) log through
+    a ``LogRelay`` of their own instead, pointed at the current FmiLog.
     """
 
     def __init__(self, echo=None):
         self.messages: list[LogMessage] = []
         self._echo = echo
+        self._relay: LogRelay | None = None
+
+    def add(self, entry: LogMessage) -> None:
+        self.messages.append(entry)
+        if self._echo is not None:
+            self._echo(entry)
+
+    @property
+    def callbacks(self) -> fmi2CallbackFunctions:
+        if self._relay is None:
+            self._relay = LogRelay(self)
+        return self._relay.callbacks
+
+    def problems(self, instance: str | None = None) -> list[LogMessage]:
+        """Messages with a status worse than OK (of one instance, if named)."""
+        return [m for m in self.messages if m.status > 0 and (instance is None or m.instance == instance)]
+
+
+def _text(value) -> str:
+    if value is None:
+        return ""
+    return value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
+
+
+class LogRelay:
+    """An fmi2CallbackFunctions whose logger hands every message to ``self.target`` (an FmiLog or None).
+
+    An FMU may keep the pointer to the callbacks it was instantiated with and call the logger through it
+    from any later call (PythonFMU does): this object, and with it the struct and the logger's C thunk,
+    must live as long as the instance.  Point ``target`` at the log of whoever uses the instance now.
+    """
+
+    def __init__(self, target: FmiLog | None = None):
+        self.target = target
 
         def logger(_environment, instance_name, status, category, message):
-            entry = LogMessage(_text(instance_name), int(status), _text(category), _text(message))
-            self.messages.append(entry)
-            if self._echo is not None:
-                self._echo(entry)
+            target = self.target
+            if target is not None:
+                target.add(LogMessage(_text(instance_name), int(status), _text(category), _text(message)))
 
         self._logger = fmi2CallbackLoggerTYPE(logger)
         self.callbacks = fmi2CallbackFunctions()
@@ -54,13 +89,3 @@ class FmiLog:
             addLoggerProxy(byref(self.callbacks))
         except Exception:  # noqa: BLE001 - the unformatted message is still recorded
             pass
-
-    def problems(self, instance: str | None = None) -> list[LogMessage]:
-        """Messages with a status worse than OK (of one instance, if named)."""
-        return [m for m in self.messages if m.status > 0 and (instance is None or m.instance == instance)]
-
-
-def _text(value) -> str:
-    if value is None:
-        return ""
-    return value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)

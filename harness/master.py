@@ -24,7 +24,6 @@ no location, like the masters this one is compared with.
 from __future__ import annotations
 
 import math
-import shutil
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -32,11 +31,10 @@ from pathlib import Path
 
 import numpy as np
 import pythonfmu  # noqa: F401 - see below
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2False, fmi2Integer, fmi2Real, fmi2ValueReference, fmi2Warning
 
-from harness import events
+from harness import events, fmu_cache
 from harness.fmi_log import FmiLog
 
 # Every PythonFMU FMU ships a copy of pythonfmu in its resources/ and imports it by that name when it is
@@ -167,41 +165,30 @@ class _Slave:
                  "getFMUstate", "setFMUstate", "freeFMUstate")
 
     def __init__(self, spec: Instance, log: FmiLog, profile: bool = False):
-        path = Path(spec.fmu)
-        if not path.is_file():
-            raise MasterError(f"instance {spec.name!r}: FMU file {str(path)!r} does not exist")
         try:
-            self.description = read_model_description(str(path))
-        except Exception as error:  # noqa: BLE001 - anything fmpy cannot read is not an FMU for us
-            raise MasterError(f"instance {spec.name!r}: {str(path)!r} is not a readable FMU: {error}") from error
-        if self.description.coSimulation is None:
-            raise MasterError(f"instance {spec.name!r}: {str(path)!r} has no Co-Simulation interface")
+            fmu = fmu_cache.load(spec.fmu)
+        except fmu_cache.FmuLoadError as error:
+            raise MasterError(f"instance {spec.name!r}: {error}") from error
         self.name = spec.name
-        self.path = path
-        self.variables = {v.name: v for v in self.description.modelVariables}
-        self.can_roll_back = bool(self.description.coSimulation.canGetAndSetFMUstate)
-        self.feedthrough_inputs = {
-            dep.name for unknown in self.description.outputs
-            for dep in (unknown.dependencies if unknown.dependencies is not None else self._inputs())
-            if dep.causality == "input"
-        }
-        self.outputs = [v for v in self.description.modelVariables if v.causality == "output"]
+        self.path = Path(spec.fmu)
+        self.description = fmu.description
+        self.variables = fmu.variables
+        self.can_roll_back = fmu.can_roll_back
+        self.feedthrough_inputs = fmu.feedthrough_inputs
+        self.outputs = fmu.outputs
         self.do_step_calls = 0
         self.failed_fatally = False  # after fmi2Fatal no other call is allowed, not even fmi2FreeInstance
         self.log = log
-        self.unzip_dir = extract(str(path))  # removed again when the master is done with the instance
         try:
-            self.slave = FMU2Slave(guid=self.description.guid, unzipDirectory=self.unzip_dir,
-                                   modelIdentifier=self.description.coSimulation.modelIdentifier,
-                                   instanceName=spec.name)
-            self.slave.instantiate(loggingOn=True, callbacks=log.callbacks)
+            self._instance = fmu_cache.acquire(fmu, spec.name, log)
         except Exception as error:  # noqa: BLE001 - a missing binary, a refused instantiation, ...
-            shutil.rmtree(self.unzip_dir, ignore_errors=True)
             told = " | ".join(str(m) for m in log.problems(spec.name))
-            raise MasterError(f"instance {spec.name!r}: cannot load {str(path)!r}: {error}"
+            raise MasterError(f"instance {spec.name!r}: cannot load {str(self.path)!r}: {error}"
                               + (f"; FMU log: {told}" if told else "")) from error
+        self.slave = self._instance.slave
         self.fmu_seconds = 0.0  # time spent inside FMU calls (through FMPy), when profiling
         self.fmu_calls = 0
+        self.profile = profile
         if profile:
             for name in self.FMI_CALLS:
                 setattr(self.slave, name, self._timed(getattr(self.slave, name)))
@@ -209,9 +196,23 @@ class _Slave:
         for position, v in enumerate(self.outputs):
             batches.setdefault(v.type, []).append(position)
         self._output_batches = [
-            (self._typed_get(kind), [self.outputs[i].valueReference for i in positions], positions)
+            (self._batch_reader(kind, [self.outputs[i].valueReference for i in positions]), positions)
             for kind, positions in batches.items()
         ]
+        self._do_step = self._make_do_step()
+
+    def close(self) -> None:
+        """fmi2Terminate, and give the instance back to the process's pool (fmu_cache) for reuse."""
+        for name in self.FMI_CALLS:  # the profiling wrappers belong to this run only
+            self.slave.__dict__.pop(name, None)
+        if self.failed_fatally:
+            fmu_cache.discard(self._instance)
+            return
+        try:
+            self.slave.terminate()
+        except Exception:  # noqa: BLE001 - an instance that failed may refuse to terminate; fmi2Reset decides
+            pass
+        fmu_cache.give_back(self._instance)
 
     def _timed(self, call):
         def timed(*args, **kwargs):
@@ -223,9 +224,6 @@ class _Slave:
                 self.fmu_seconds += time.perf_counter() - started
 
         return timed
-
-    def _inputs(self):
-        return [v for v in self.description.modelVariables if v.causality == "input"]
 
     def variable(self, name: str):
         if name not in self.variables:
@@ -242,48 +240,114 @@ class _Slave:
     def set(self, name: str, value) -> None:
         self.writer(name)(value)
 
+    # The stepping loop reads and writes one variable or one batch at a time, thousands of times per run:
+    # each call below fills ctypes arrays made once and calls the library's function directly, with FMPy's
+    # status check (FMICallException above fmi2Warning).  With profiling on they go through FMPy's methods,
+    # which the profiler times.
+
+    _GET = {"Real": ("fmi2GetReal", fmi2Real), "Integer": ("fmi2GetInteger", fmi2Integer),
+            "Enumeration": ("fmi2GetInteger", fmi2Integer), "Boolean": ("fmi2GetBoolean", fmi2Boolean)}
+    _SET = {"Real": ("fmi2SetReal", fmi2Real, float), "Integer": ("fmi2SetInteger", fmi2Integer, int),
+            "Enumeration": ("fmi2SetInteger", fmi2Integer, int),
+            "Boolean": ("fmi2SetBoolean", fmi2Boolean, lambda value: 1 if value else 0)}
+
+    def _direct(self, function: str):
+        call, component = self.slave._functions[function], self.slave.component
+
+        def checked(*args):
+            status = call(component, *args)
+            if status > fmi2Warning:
+                raise FMICallException(function=function, status=status)
+
+        return checked
+
     def _typed_get(self, kind: str):
-        if kind == "Real":
-            return self.slave.getReal
-        if kind in ("Integer", "Enumeration"):
-            return self.slave.getInteger
-        if kind == "Boolean":
-            return self.slave.getBoolean
-        raise MasterError(f"{self.name}: variables of type {kind} are not supported")
+        """A call that reads a list of value references of one type and returns a list of values."""
+        if kind not in self._GET:
+            raise MasterError(f"{self.name}: variables of type {kind} are not supported")
+        if self.profile:
+            return {"Real": self.slave.getReal, "Boolean": self.slave.getBoolean}.get(kind, self.slave.getInteger)
+        function, ctype = self._GET[kind]
+        call = self._direct(function)
+
+        def get(refs):
+            n = len(refs)
+            values = (ctype * n)()
+            call((fmi2ValueReference * n)(*refs), n, values)
+            return list(values)
+
+        return get
 
     def reader(self, name: str):
         """A call without arguments that reads one variable (resolved once, for the stepping loop)."""
         v = self.variable(name)
-        get, refs = self._typed_get(v.type), [v.valueReference]
+        if v.type not in self._GET:
+            raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
+        if self.profile:
+            get, refs = self._typed_get(v.type), [v.valueReference]
+            if v.type == "Boolean":
+                return lambda: bool(get(refs)[0])
+            return lambda: get(refs)[0]
+        function, ctype = self._GET[v.type]
+        call, ref, value = self._direct(function), (fmi2ValueReference * 1)(v.valueReference), (ctype * 1)()
+
+        def read():
+            call(ref, 1, value)
+            return value[0]
+
         if v.type == "Boolean":
-            return lambda: bool(get(refs)[0])
-        return lambda: get(refs)[0]
+            return lambda: bool(read())
+        return read
 
     def writer(self, name: str):
         v = self.variable(name)
-        refs = [v.valueReference]
-        if v.type == "Real":
-            put, cast = self.slave.setReal, float
-        elif v.type in ("Integer", "Enumeration"):
-            put, cast = self.slave.setInteger, int
-        elif v.type == "Boolean":
-            put, cast = self.slave.setBoolean, bool
-        else:
+        if v.type not in self._SET:
             raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
-        return lambda value: put(refs, [cast(value)])
+        function, ctype, cast = self._SET[v.type]
+        if self.profile:
+            put = getattr(self.slave, "s" + function[5:])  # setReal, setInteger, setBoolean
+            refs = [v.valueReference]
+            return lambda value: put(refs, [cast(value)])
+        call, ref, slot = self._direct(function), (fmi2ValueReference * 1)(v.valueReference), (ctype * 1)()
+
+        def write(value):
+            slot[0] = cast(value)
+            call(ref, 1, slot)
+
+        return write
+
+    def _batch_reader(self, kind: str, refs: list[int]):
+        if self.profile:
+            get = self._typed_get(kind)
+            return lambda: get(refs)
+        function, ctype = self._GET[kind]
+        call, n = self._direct(function), len(refs)
+        references, values = (fmi2ValueReference * n)(*refs), (ctype * n)()
+
+        def read():
+            call(references, n, values)
+            return values[:]
+
+        return read
 
     def output_row(self) -> list:
         """Every output's value, in the order of ``self.outputs``."""
         row = [None] * len(self.outputs)
-        for get, refs, positions in self._output_batches:
-            for position, value in zip(positions, get(refs)):
+        for read, positions in self._output_batches:
+            for position, value in zip(positions, read()):
                 row[position] = value
         return row
 
     def do_step(self, t: float, h: float) -> None:
         self.do_step_calls += 1
-        self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h,
-                          noSetFMUStatePriorToCurrentPoint=False)
+        self._do_step(t, h)
+
+    def _make_do_step(self):
+        if self.profile:
+            return lambda t, h: self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h,
+                                                  noSetFMUStatePriorToCurrentPoint=False)
+        call = self._direct("fmi2DoStep")
+        return lambda t, h: call(t, h, fmi2False)
 
 
 class Master:
@@ -416,13 +480,7 @@ class Master:
                 if self.profile:
                     self.stats.fmu_seconds[slave.name] = slave.fmu_seconds
                     self.stats.fmu_calls[slave.name] = slave.fmu_calls
-                if not slave.failed_fatally:
-                    try:
-                        release(slave.slave)
-                    except Exception:  # noqa: BLE001 - an instance that failed may refuse to terminate
-                        pass
-                # the library stays loaded (see release); on Linux its files can go
-                shutil.rmtree(slave.unzip_dir, ignore_errors=True)
+                slave.close()
         return self._result(complete=True)
 
     def _run(self, start: float, stop: float) -> None:

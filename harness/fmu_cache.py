@@ -1,0 +1,351 @@
+"""One loaded library per FMU file per process, shared by every ``Master`` in the process.
+
+Loading an FMU (extract it, parse its modelDescription.xml, load its shared library) is done once per FMU
+*content*: the first ``acquire`` of a file extracts it into a folder of this process (removed at exit),
+parses the description and creates an instance; later ones reuse what was loaded.  Libraries are never
+unloaded: unloading a PythonFMU library while others stay loaded corrupts the heap now and then.
+
+Instances.  A ``Master`` acquires one instance per FMU instance of its system and gives it back at the end
+of its run (after fmi2Terminate).  A given-back instance waits, idle, for the next acquire with the same
+FMU content and instance name (FMI fixes the name at fmi2Instantiate), which resets it with fmi2Reset
+instead of instantiating anew.  Measured on the two FMUs of this project (PythonFMU 0.7.0): fmi2Reset
+takes 0.04 ms; fmi2Instantiate + fmi2FreeInstance take 1.8 ms and leak: PythonFMU's fmi2Instantiate
+compiles and runs the slave's module source again each time, and the class copy it makes stays alive
+(about 30 objects and one more ``sys.path`` entry per instantiation).  Resetting keeps memory flat.  An
+instance that failed with fmi2Fatal is dropped (no FMI call is allowed on it); one whose reset fails is
+freed and replaced.
+
+Why an instance must keep its own callbacks.  PythonFMU keeps the *pointer* to the fmi2CallbackFunctions
+passed to fmi2Instantiate and calls its logger from later calls (the plant logs each contact onset from
+doStep).  An instance kept past the Master whose callbacks it was created with logs into freed memory and
+crashes in doStep.  So each instance owns a ``LogRelay`` for its whole life, pointed at the log of the
+Master that uses it now.
+
+Content identity.  A file is known by its resolved path and (size, mtime, ctime, inode); a new signature
+means hashing it (SHA-256), and different content means a different library in a folder of its own.  A
+file modified within ``RACY_SECONDS`` of being looked at is hashed again on every acquire until it is
+older, so that a rewrite within one timestamp tick with the same size is still seen (what git calls racily
+clean).  PythonFMU imports the slave's module by name into this interpreter, where a module of that name
+from other content may already be imported: before instantiating, modules of the names this FMU ships
+(the ``.py`` files and packages in its resources/, except the ``pythonfmu`` runtime) that were imported
+from somewhere else are dropped from ``sys.modules``, so each content runs its own code.
+
+Thread-safe; after ``os.fork`` the child keeps what was loaded and extracts new FMUs into a folder of its
+own.
+"""
+
+from __future__ import annotations
+
+import atexit
+import hashlib
+import os
+import shutil
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from harness.fmi_log import FmiLog, LogRelay
+
+RACY_SECONDS = 2.0
+MAX_IDLE_PER_NAME = 4  # more idle instances of one FMU and name than this are freed when given back
+RUNTIME_MODULES = frozenset({"pythonfmu"})  # shipped in every PythonFMU FMU; the host's own copy is used
+
+
+class FmuLoadError(RuntimeError):
+    """The file is not an FMU this master can load; the message says why (without the instance name)."""
+
+
+def extract_fmu(path: Path, destination: Path) -> None:
+    """The one place where an FMU archive is unpacked."""
+    extract(str(path), str(destination))
+
+
+@dataclass(eq=False)
+class LoadedFmu:
+    """One FMU content, extracted and described once per process; its library is loaded by the first
+    instance and stays loaded."""
+
+    path: Path  # the file it was first loaded from (resolved)
+    sha256: str
+    folder: Path
+    description: object  # fmpy ModelDescription
+    variables: dict
+    outputs: list
+    feedthrough_inputs: frozenset
+    can_roll_back: bool
+    modules: frozenset  # Python modules the FMU ships in resources/
+    idle: dict = field(default_factory=dict)  # instance name -> [PooledInstance]
+
+    @property
+    def model_identifier(self) -> str:
+        return self.description.coSimulation.modelIdentifier
+
+
+@dataclass(eq=False)
+class PooledInstance:
+    fmu: LoadedFmu
+    name: str
+    slave: FMU2Slave
+    relay: LogRelay
+    uses: int = 0
+
+
+@dataclass
+class Counters:
+    loads: int = 0  # FMU contents extracted, described and loaded
+    hashes: int = 0
+    instantiations: int = 0
+    resets: int = 0
+    frees: int = 0
+    discarded: int = 0  # instances dropped without an FMI call (after fmi2Fatal)
+
+
+class _Registry:
+    def __init__(self):
+        self.lock = threading.RLock()
+        self.by_sha: dict[str, LoadedFmu] = {}
+        self.by_path: dict[str, tuple[tuple, float, LoadedFmu]] = {}  # path -> (signature, checked at, fmu)
+        self.root: Path | None = None
+        self.roots: list[tuple[int, Path]] = []  # (creating pid, folder)
+        self.counters = Counters()
+
+    # --- files ----------------------------------------------------------------------------------------
+
+    def load(self, path: Path | str) -> LoadedFmu:
+        given = Path(path)
+        try:
+            resolved = given.resolve(strict=True)
+            info = resolved.stat()
+        except OSError as error:
+            raise FmuLoadError(f"FMU file {str(given)!r} does not exist") from error
+        if not resolved.is_file():
+            raise FmuLoadError(f"FMU file {str(given)!r} is not a file")
+        signature = (info.st_size, info.st_mtime_ns, info.st_ctime_ns, info.st_ino, info.st_dev)
+        key = str(resolved)
+        now = time.time()
+        with self.lock:
+            known = self.by_path.get(key)
+            if known is not None and known[0] == signature and not _racy(info, known[1]):
+                return known[2]
+            sha = _sha256(resolved)
+            self.counters.hashes += 1
+            fmu = self.by_sha.get(sha)
+            if fmu is None:
+                fmu = self._load_new(given, resolved, sha)
+                self.by_sha[sha] = fmu
+            self.by_path[key] = (signature, now, fmu)
+            if known is not None and known[2] is not fmu:
+                self._forget_content(known[2])
+            return fmu
+
+    def _load_new(self, given: Path, resolved: Path, sha: str) -> LoadedFmu:
+        try:
+            description = read_model_description(str(resolved))
+        except Exception as error:  # noqa: BLE001 - anything fmpy cannot read is not an FMU for us
+            raise FmuLoadError(f"{str(given)!r} is not a readable FMU: {error}") from error
+        if description.coSimulation is None:
+            raise FmuLoadError(f"{str(given)!r} has no Co-Simulation interface")
+        folder = self._folder() / f"{resolved.stem}-{sha[:16]}"
+        if not folder.is_dir():
+            partial = folder.with_name(folder.name + ".partial")
+            shutil.rmtree(partial, ignore_errors=True)
+            try:
+                extract_fmu(resolved, partial)
+            except Exception as error:  # noqa: BLE001
+                shutil.rmtree(partial, ignore_errors=True)
+                raise FmuLoadError(f"{str(given)!r} is not a readable FMU: {error}") from error
+            partial.rename(folder)
+        self.counters.loads += 1
+        return LoadedFmu(
+            path=resolved,
+            sha256=sha,
+            folder=folder,
+            description=description,
+            variables={v.name: v for v in description.modelVariables},
+            outputs=[v for v in description.modelVariables if v.causality == "output"],
+            feedthrough_inputs=_feedthrough_inputs(description),
+            can_roll_back=bool(description.coSimulation.canGetAndSetFMUstate),
+            modules=_shipped_modules(folder / "resources"),
+        )
+
+    def _folder(self) -> Path:
+        if self.root is None or not any(pid == os.getpid() and root == self.root for pid, root in self.roots):
+            self.root = Path(tempfile.mkdtemp(prefix=f"harness-fmus-{os.getpid()}-"))
+            self.roots.append((os.getpid(), self.root))
+        return self.root
+
+    def _forget_content(self, fmu: LoadedFmu) -> None:
+        """A path now holds other content: free the idle instances of the old one if no path names it."""
+        if any(entry[2] is fmu for entry in self.by_path.values()):
+            return
+        for instances in fmu.idle.values():
+            for instance in instances:
+                self._free(instance)
+        fmu.idle.clear()
+
+    # --- instances ------------------------------------------------------------------------------------
+
+    def acquire(self, fmu: LoadedFmu, name: str, log: FmiLog) -> PooledInstance:
+        """An instance in the state "instantiated" (fresh, or an idle one reset), logging into ``log``."""
+        while True:
+            with self.lock:
+                waiting = fmu.idle.get(name)
+                instance = waiting.pop() if waiting else None
+            if instance is None:
+                return self._instantiate(fmu, name, log)
+            instance.relay.target = log
+            try:
+                instance.slave.reset()
+            except Exception:  # noqa: BLE001 - it cannot be reused; a new one is made below
+                instance.relay.target = None
+                with self.lock:
+                    self._free(instance)
+                continue
+            instance.uses += 1
+            with self.lock:
+                self.counters.resets += 1
+            return instance
+
+    def _instantiate(self, fmu: LoadedFmu, name: str, log: FmiLog) -> PooledInstance:
+        relay = LogRelay(log)
+        with self.lock:
+            _drop_foreign_modules(fmu)
+            slave = FMU2Slave(guid=fmu.description.guid, unzipDirectory=str(fmu.folder),
+                              modelIdentifier=fmu.model_identifier, instanceName=name)
+            slave.instantiate(loggingOn=True, callbacks=relay.callbacks)
+            _drop_repeated_path(str(fmu.folder / "resources"))
+            self.counters.instantiations += 1
+        return PooledInstance(fmu, name, slave, relay, uses=1)
+
+    def give_back(self, instance: PooledInstance) -> None:
+        """Return an instance that is terminated (or failed with an error other than fatal)."""
+        instance.relay.target = None
+        with self.lock:
+            waiting = instance.fmu.idle.setdefault(instance.name, [])
+            if len(waiting) < MAX_IDLE_PER_NAME and self._still_current(instance.fmu):
+                waiting.append(instance)
+            else:
+                self._free(instance)
+
+    def discard(self, instance: PooledInstance) -> None:
+        """Drop an instance on which no FMI call is allowed any more (after fmi2Fatal)."""
+        instance.relay.target = None
+        with self.lock:
+            self.counters.discarded += 1
+
+    def _still_current(self, fmu: LoadedFmu) -> bool:
+        return any(entry[2] is fmu for entry in self.by_path.values())
+
+    def _free(self, instance: PooledInstance) -> None:
+        try:
+            instance.slave.fmi2FreeInstance(instance.slave.component)
+        except Exception:  # noqa: BLE001 - nothing more can be done with it
+            pass
+        self.counters.frees += 1
+
+    # --- end ------------------------------------------------------------------------------------------
+
+    def clear(self) -> None:
+        """Free every idle instance and remove this process's extraction folders (libraries stay loaded).
+        Instances still in use keep working only as long as their FMU needs no file from its folder."""
+        with self.lock:
+            for fmu in self.by_sha.values():
+                for instances in fmu.idle.values():
+                    for instance in instances:
+                        self._free(instance)
+                fmu.idle.clear()
+            self.by_sha.clear()
+            self.by_path.clear()
+            mine = [root for pid, root in self.roots if pid == os.getpid()]
+            self.roots = [(pid, root) for pid, root in self.roots if pid != os.getpid()]
+            self.root = None
+        for root in mine:
+            shutil.rmtree(root, ignore_errors=True)
+
+    def remove_folders(self) -> None:
+        """At exit: remove the folders this process extracted into (no FMI call)."""
+        with self.lock:
+            mine = [root for pid, root in self.roots if pid == os.getpid()]
+        for root in mine:
+            shutil.rmtree(root, ignore_errors=True)
+
+
+_registry = _Registry()
+atexit.register(_registry.remove_folders)
+
+load = _registry.load
+acquire = _registry.acquire
+give_back = _registry.give_back
+discard = _registry.discard
+clear = _registry.clear
+remove_folders = _registry.remove_folders
+
+
+def counters() -> Counters:
+    """What the registry has done in this process so far (a copy)."""
+    with _registry.lock:
+        return Counters(**vars(_registry.counters))
+
+
+def idle_instances() -> int:
+    with _registry.lock:
+        return sum(len(v) for fmu in _registry.by_sha.values() for v in fmu.idle.values())
+
+
+# --- helpers ------------------------------------------------------------------------------------------
+
+
+def _racy(info: os.stat_result, checked_at: float) -> bool:
+    return info.st_mtime_ns / 1e9 >= checked_at - RACY_SECONDS
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _feedthrough_inputs(description) -> frozenset:
+    inputs = [v for v in description.modelVariables if v.causality == "input"]
+    return frozenset(
+        dep.name for unknown in description.outputs
+        for dep in (unknown.dependencies if unknown.dependencies is not None else inputs)
+        if dep.causality == "input"
+    )
+
+
+def _shipped_modules(resources: Path) -> frozenset:
+    if not resources.is_dir():
+        return frozenset()
+    names = {entry.stem for entry in resources.glob("*.py")}
+    names |= {entry.name for entry in resources.iterdir() if (entry / "__init__.py").is_file()}
+    return frozenset(names - RUNTIME_MODULES)
+
+
+def _drop_foreign_modules(fmu: LoadedFmu) -> None:
+    """Forget modules of the names ``fmu`` ships that were imported from elsewhere (other FMU content)."""
+    if not fmu.modules:
+        return
+    own = str(fmu.folder / "resources") + os.sep
+    for name in list(sys.modules):
+        top = name.partition(".")[0]
+        if top in fmu.modules:
+            origin = getattr(sys.modules[name], "__file__", None) or ""
+            if not origin.startswith(own):
+                del sys.modules[name]
+
+
+def _drop_repeated_path(entry: str) -> None:
+    """PythonFMU puts the resources folder in front of ``sys.path`` at every fmi2Instantiate; keep one."""
+    if sys.path and sys.path[0] == entry:
+        later = [i for i, p in enumerate(sys.path) if p == entry and i > 0]
+        for i in reversed(later):
+            del sys.path[i]
