@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from ctypes import byref
 from dataclasses import dataclass
 
 from fmpy import calloc, free
@@ -68,6 +67,12 @@ class LogRelay:
     An FMU may keep the pointer to the callbacks it was instantiated with and call the logger through it
     from any later call (PythonFMU does): this object, and with it the struct and the logger's C thunk,
     must live as long as the instance.  Point ``target`` at the log of whoever uses the instance now.
+
+    FMPy's printf-formatting proxy (``fmpy.logging.addLoggerProxy``) is not used: it keeps one logger for
+    the whole process, the last one given to it (FMPy's ``simulate_fmu`` gives it one of its own that is
+    freed when it returns), so an instance that outlives its Master would log through someone else's, or a
+    freed, logger.  Messages are recorded as the FMU passes them: PythonFMU FMUs format their own; a C
+    FMU's printf arguments are not substituted.
     """
 
     def __init__(self, target: FmiLog | None = None):
@@ -83,9 +88,3 @@ class LogRelay:
         self.callbacks.logger = self._logger
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:  # formats printf-style messages; absent on some platforms
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(self.callbacks))
-        except Exception:  # noqa: BLE001 - the unformatted message is still recorded
-            pass
