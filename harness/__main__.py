@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 
-from harness import bench, design, figures, memcheck, reference, simulate_cli
+from harness import bench, design, figures, fmu_cache, memcheck, reference, simulate_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,6 +36,7 @@ def exit_without_finalization(code: int) -> None:
     """
     sys.stdout.flush()
     sys.stderr.flush()
+    fmu_cache.remove_folders()  # what atexit would have done
     os._exit(code)
 
 

@@ -3,7 +3,8 @@
 Runs ``--runs`` co-simulations of one scenario (by default the 4-step design, h = 1e-2 s, 1 s simulated,
 event location) one after another in this process, each with a new ``Master``, and prints every
 ``--every`` runs the resident set size (VmRSS from /proc/self/status), the number of memory maps (lines of
-/proc/self/maps), their growth per 1 000 runs since run 100, and the time per scenario.
+/proc/self/maps), their growth per 1 000 runs since run 100, and the median time per scenario of the block
+(each sample after a ``gc.collect()``, so that cyclic garbage not yet collected does not count).
 
 Beside it, in the same process, the floor: a bare FMPy FMU2Slave loop over the same communication points
 as the master's scenario (each FMU loaded once; per scenario fmi2Instantiate, setup, initialization with
@@ -16,6 +17,7 @@ so it is kept out of the measured stretch); its median is the figure the master 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import shutil
@@ -152,6 +154,8 @@ def check(runs: int, every: int, floor_runs: int, strategy: int, step: float, st
                 for name in floor_final)
     out(f"scenario: strategy {strategy}, h = {step} s, {stop_time} s simulated, event location; "
         f"{len(points) - 1} communication steps; floor ends on the master's final values: {agree}")
+    out(f"bare FMU2Slave loop: {1e3 * statistics.median(floor_before):.2f} ms per scenario "
+        f"(median of {floor_runs})")
     out(f"{'runs':>8} {'RSS MB':>9} {'maps':>6} {'RSS %/1000':>11} {'maps %/1000':>12} {'ms/scenario':>12}")
     samples, block, all_seconds = [], [], []
     baseline = None
@@ -162,8 +166,10 @@ def check(runs: int, every: int, floor_runs: int, strategy: int, step: float, st
         block.append(elapsed)
         all_seconds.append(elapsed)
         if run == min(BASELINE_RUN, runs):
+            gc.collect()
             baseline = process_memory()
         if run % every == 0 or run == runs:
+            gc.collect()  # memory in use, not cyclic garbage waiting for the collector
             rss, maps = process_memory()
             since = run - min(BASELINE_RUN, runs)
             rss_growth = growth_per_thousand(baseline[0], rss, since)

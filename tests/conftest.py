@@ -41,6 +41,9 @@ def pytest_unconfigure(config):
     loaded sometimes aborts on a corrupted heap (exit status 134) although every test has passed."""
     import os
 
+    from harness import fmu_cache
+
+    fmu_cache.remove_folders()  # what atexit would have done
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(_exit_status)

@@ -1,0 +1,158 @@
+"""One loaded library per FMU file per process (harness.fmu_cache): reuse that changes no result, a changed file
+that is loaded anew, instances that log to the Master using them, and flat memory over many runs."""
+
+from __future__ import annotations
+
+import gc
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pythonfmu import FmuBuilder
+
+from harness import fmu_cache
+from harness.master import Instance, Master, MasterError, System
+from harness.scenario import approach_and_touch_system
+
+ROOT = Path(__file__).resolve().parent.parent
+
+CONSTANT_SLAVE = '''
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Real
+
+
+class Constant(Fmi2Slave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.register_variable(Real("value", causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
+                                    getter=lambda: VALUE))
+
+    def do_step(self, current_time, step_size):
+        return True
+'''
+
+
+@pytest.fixture(scope="module")
+def constant_fmus(tmp_path_factory) -> dict[float, Path]:
+    """Two FMUs with the same model name, module name and size that differ in one constant."""
+    built = {}
+    for value in (1.0, 2.0):
+        folder = tmp_path_factory.mktemp(f"constant{value:g}")
+        script = folder / "Constant.py"
+        script.write_text(f"VALUE = {value!r}\n" + CONSTANT_SLAVE)
+        built[value] = Path(FmuBuilder.build_FMU(script, dest=folder / "out"))
+    return built
+
+
+def constant_value(fmu: Path, name: str = "constant") -> float:
+    result = Master(System(instances=[Instance(name, fmu)]), step=0.5).simulate(0.0, 1.0)
+    return float(result.values[f"{name}.value"][-1])
+
+
+def test_a_changed_file_under_the_same_path_is_loaded_anew_not_from_the_stale_library(tmp_path, constant_fmus):
+    path = tmp_path / "Constant.fmu"
+    shutil.copyfile(constant_fmus[1.0], path)
+    assert constant_value(path) == 1.0
+    before = fmu_cache.counters()
+    assert constant_value(path) == 1.0  # unchanged: the idle instance is reset, nothing is loaded
+    again = fmu_cache.counters()
+    assert (again.loads, again.instantiations, again.resets) == (before.loads, before.instantiations,
+                                                                 before.resets + 1)
+    shutil.copyfile(constant_fmus[2.0], path)  # same size, rewritten in place at once
+    assert constant_value(path) == 2.0
+    assert fmu_cache.counters().loads == again.loads + 1
+    shutil.copyfile(constant_fmus[1.0], path)  # and back: the first content runs its own code again
+    assert constant_value(path) == 1.0
+
+
+def test_two_files_with_one_module_name_run_side_by_side_each_with_its_own_code(constant_fmus):
+    system = System(instances=[Instance("one", constant_fmus[1.0]), Instance("two", constant_fmus[2.0])])
+    for _ in range(2):
+        values = Master(system, step=0.5).simulate(0.0, 1.0).values
+        assert (values["one.value"][-1], values["two.value"][-1]) == (1.0, 2.0)
+
+
+def test_reused_instances_give_bit_identical_results_to_fresh_ones():
+    scenarios = [(4, {}), (2, {"plant.k": 120.0, "controller.k": 120.0}), (3, {"plant.c": 2.5}), (4, {})]
+    reused = [Master(approach_and_touch_system(s, values), step=1e-2).simulate(0.0, 1.0).values
+              for s, values in scenarios]
+    assert np.array_equal(reused[0], reused[3])
+    assert not np.array_equal(reused[0], reused[1])
+    for (strategy, values), seen in zip(scenarios, reused):
+        fmu_cache.clear()  # nothing idle, nothing extracted: the next run loads and instantiates anew
+        before = fmu_cache.counters()
+        fresh = Master(approach_and_touch_system(strategy, values), step=1e-2).simulate(0.0, 1.0).values
+        after = fmu_cache.counters()
+        assert (after.instantiations - before.instantiations, after.resets - before.resets) == (2, 0)
+        assert np.array_equal(seen, fresh), (strategy, values)
+
+
+def test_an_instance_reused_by_a_later_master_logs_into_that_masters_log_and_survives_the_first_masters_end():
+    first = Master(approach_and_touch_system(4), step=1e-2).simulate(0.0, 1.0)
+    assert any("contact at" in m.message for m in first.messages)
+    count = len(first.messages)
+    del first
+    gc.collect()  # the first Master and its log are gone; its instances are idle in the pool
+    resets = fmu_cache.counters().resets
+    second = Master(approach_and_touch_system(4), step=1e-2).simulate(0.0, 1.0)  # logs from doStep
+    assert fmu_cache.counters().resets == resets + 2
+    contact = [m for m in second.messages if "contact at" in m.message]
+    assert contact and all(m.instance == "plant" for m in contact)
+    assert len(second.messages) == count
+
+
+def test_an_instance_that_failed_is_not_handed_out_in_its_failed_state(built_fmus, tmp_path):
+    failing = FmuBuilder.build_FMU(ROOT / "tests" / "fmus" / "FailingPlant.py", dest=tmp_path,
+                                   canGetAndSetFMUstate=True)
+    system = approach_and_touch_system(2, None, failing, built_fmus["BangBangController"])
+    for _ in range(3):  # every run fails at the same place, with the message, from a clean instance
+        with pytest.raises(MasterError, match="injected failure in the step from t = 0.5") as failure:
+            Master(system, step=0.01).simulate(0.0, 1.0)
+        assert len(failure.value.result.values) == 51
+
+
+def _memcheck(tmp_path: Path, runs: int) -> dict:
+    out = tmp_path / "memcheck.json"
+    environment = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-m", "harness", "memcheck", "--runs", str(runs), "--every", "1000",
+                           "--floor-runs", "20", "--json", str(out)],
+                          cwd=tmp_path, env=environment, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    return json.loads(out.read_text())
+
+
+def test_2000_scenarios_in_one_process_keep_memory_and_memory_maps_flat(tmp_path):
+    summary = _memcheck(tmp_path, 2000)
+    assert summary["runs"] == 2000 and len(summary["samples"]) == 2
+    assert summary["maps_percent_per_1000"] < 1.0, summary
+    assert summary["rss_percent_per_1000"] < 1.0, summary
+
+
+def test_the_memcheck_growth_figure_is_relative_per_thousand_runs():
+    from harness.memcheck import growth_per_thousand
+
+    assert growth_per_thousand(100.0, 101.0, 1000) == pytest.approx(1.0)
+    assert growth_per_thousand(100.0, 101.0, 2000) == pytest.approx(0.5)
+    assert growth_per_thousand(200.0, 200.0, 500) == 0.0
+
+
+def test_the_registry_folder_is_removed_at_exit(tmp_path):
+    script = textwrap.dedent("""
+        from harness import fmu_cache
+        from harness.master import Master
+        from harness.scenario import approach_and_touch_system
+        Master(approach_and_touch_system(4), step=1e-2).simulate(0.0, 0.1)
+        print(fmu_cache._registry.root)
+    """)
+    environment = {**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True,
+                          timeout=120)
+    # (Python's finalization with PythonFMU loaded aborts now and then, after the atexit handlers: README)
+    assert done.returncode in (0, -6, 134), done.stderr
+    folder = Path(done.stdout.strip().splitlines()[-1])
+    assert folder.parent == tmp_path and not folder.exists()
