@@ -156,3 +156,24 @@ def test_the_registry_folder_is_removed_at_exit(tmp_path):
     assert done.returncode in (0, -6, 134), done.stderr
     folder = Path(done.stdout.strip().splitlines()[-1])
     assert folder.parent == tmp_path and not folder.exists()
+
+
+def test_folders_left_by_ended_processes_are_removed_and_those_of_live_ones_kept(tmp_path):
+    from harness.fmu_cache import FOLDER_PREFIX, OWNER_FILE, _process_identity
+
+    boot, namespace, _, _ = _process_identity(os.getpid()).split()
+    ended = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                           text=True).stdout.strip()
+    left = tmp_path / f"{FOLDER_PREFIX}{ended}-x"
+    live = tmp_path / f"{FOLDER_PREFIX}{os.getpid()}-y"
+    other_namespace = tmp_path / f"{FOLDER_PREFIX}{ended}-z"
+    for folder, owner in ((left, f"{boot} {namespace} {ended} 1"), (live, _process_identity(os.getpid())),
+                          (other_namespace, f"{boot} 1 {ended} 1")):
+        folder.mkdir()
+        (folder / OWNER_FILE).write_text(owner)
+    script = "from harness import fmu_cache; fmu_cache.load('dist/ContactPlant.fmu')"
+    environment = {**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=environment, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode in (0, -6, 134), done.stderr
+    assert not left.exists() and live.exists() and other_namespace.exists()
