@@ -31,7 +31,8 @@ from other content may already be imported: before instantiating, modules of the
 from somewhere else are dropped from ``sys.modules``, so each content runs its own code.
 
 Thread-safe; after ``os.fork`` the child keeps what was loaded and extracts new FMUs into a folder of its
-own.
+own.  A process that ends without removing its folder (killed, ``os._exit``, a terminated pool worker)
+leaves it behind; the next process that creates one removes such folders of ended processes.
 """
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ from harness.fmi_log import FmiLog, LogRelay
 RACY_SECONDS = 2.0
 MAX_IDLE_PER_NAME = 4  # more idle instances of one FMU and name than this are freed when given back
 RUNTIME_MODULES = frozenset({"pythonfmu"})  # shipped in every PythonFMU FMU; the host's own copy is used
+FOLDER_PREFIX = "harness-fmus-"
+OWNER_FILE = "owner"
 
 
 class FmuLoadError(RuntimeError):
@@ -176,7 +179,9 @@ class _Registry:
 
     def _folder(self) -> Path:
         if self.root is None or not any(pid == os.getpid() and root == self.root for pid, root in self.roots):
-            self.root = Path(tempfile.mkdtemp(prefix=f"harness-fmus-{os.getpid()}-"))
+            _remove_folders_of_ended_processes(Path(tempfile.gettempdir()))
+            self.root = Path(tempfile.mkdtemp(prefix=f"{FOLDER_PREFIX}{os.getpid()}-"))
+            (self.root / OWNER_FILE).write_text(_process_identity(os.getpid()))
             self.roots.append((os.getpid(), self.root))
         return self.root
 
@@ -299,6 +304,35 @@ def idle_instances() -> int:
 
 
 # --- helpers ------------------------------------------------------------------------------------------
+
+
+def _process_identity(pid: int) -> str:
+    """The process, its pid namespace and the boot it runs in, and when it started: what a folder's owner
+    must still match to be alive (a pid alone may be reused, or belong to another container's namespace)."""
+    try:
+        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+        namespace = os.stat("/proc/self/ns/pid").st_ino
+        started = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[19]
+    except (OSError, IndexError):
+        return ""
+    return f"{boot} {namespace} {pid} {started}"
+
+
+def _remove_folders_of_ended_processes(temporary: Path) -> None:
+    """Extraction folders left by processes of this machine and pid namespace that have ended without
+    removing theirs (killed, ended with os._exit, pool workers terminated)."""
+    mine = _process_identity(os.getpid()).split()[:2]
+    if not mine:
+        return
+    for folder in temporary.glob(f"{FOLDER_PREFIX}*"):
+        try:
+            owner = (folder / OWNER_FILE).read_text().split()
+        except OSError:
+            continue
+        if len(owner) != 4 or owner[:2] != mine:
+            continue
+        if _process_identity(int(owner[2])).split() != owner:
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 def _racy(info: os.stat_result, checked_at: float) -> bool:
