@@ -195,6 +195,10 @@ class _Slave:
         batches: dict[str, list[int]] = {}
         for position, v in enumerate(self.outputs):
             batches.setdefault(v.type, []).append(position)
+        unsupported = sorted(set(batches) - set(self._GET))
+        if unsupported:
+            self.close()
+            raise MasterError(f"{self.name}: outputs of type {', '.join(unsupported)} are not supported")
         self._output_batches = [
             (self._batch_reader(kind, [self.outputs[i].valueReference for i in positions]), positions)
             for kind, positions in batches.items()
