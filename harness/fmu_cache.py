@@ -55,6 +55,7 @@ from harness.fmi_log import FmiLog, LogRelay
 
 RACY_SECONDS = 2.0
 MAX_IDLE_PER_NAME = 4  # more idle instances of one FMU and name than this are freed when given back
+MAX_PATHS = 256  # file paths remembered before those that no longer exist are forgotten
 RUNTIME_MODULES = frozenset({"pythonfmu"})  # shipped in every PythonFMU FMU; the host's own copy is used
 FOLDER_PREFIX = "harness-fmus-"
 OWNER_FILE = "owner"
@@ -143,6 +144,8 @@ class _Registry:
                 fmu = self._load_new(given, resolved, sha)
                 self.by_sha[sha] = fmu
             self.by_path[key] = (signature, now, fmu)
+            if known is None and len(self.by_path) > MAX_PATHS:
+                self._forget_missing_paths()
             if known is not None and known[2] is not fmu:
                 self._forget_content(known[2])
             return fmu
@@ -184,6 +187,12 @@ class _Registry:
             (self.root / OWNER_FILE).write_text(_process_identity(os.getpid()))
             self.roots.append((os.getpid(), self.root))
         return self.root
+
+    def _forget_missing_paths(self) -> None:
+        """Files extracted from an SSP into a new temporary folder per run leave a path each: drop those gone."""
+        for key in [key for key in self.by_path if not os.path.exists(key)]:
+            fmu = self.by_path.pop(key)[2]
+            self._forget_content(fmu)
 
     def _forget_content(self, fmu: LoadedFmu) -> None:
         """A path now holds other content: free the idle instances of the old one if no path names it."""

@@ -177,3 +177,19 @@ def test_folders_left_by_ended_processes_are_removed_and_those_of_live_ones_kept
                           text=True, timeout=120)
     assert done.returncode in (0, -6, 134), done.stderr
     assert not left.exists() and live.exists() and other_namespace.exists()
+
+
+def test_copies_of_one_fmu_at_new_paths_share_its_library_and_instances(tmp_path, monkeypatch):
+    monkeypatch.setattr(fmu_cache, "MAX_PATHS", 3)  # as an SSP extracted into a new folder per run does
+    Master(approach_and_touch_system(4), step=1e-2).simulate(0.0, 0.1)
+    before = fmu_cache.counters()
+    for run in range(8):
+        copy = tmp_path / str(run) / "ContactPlant.fmu"
+        copy.parent.mkdir()
+        shutil.copyfile(ROOT / "dist" / "ContactPlant.fmu", copy)
+        Master(approach_and_touch_system(4, plant_fmu=copy), step=1e-2).simulate(0.0, 0.1)
+        shutil.rmtree(copy.parent)
+    after = fmu_cache.counters()
+    assert (after.loads, after.instantiations, after.resets) == (before.loads, before.instantiations,
+                                                                 before.resets + 16)
+    assert len(fmu_cache._registry.by_path) <= 4
