@@ -192,4 +192,4 @@ def test_copies_of_one_fmu_at_new_paths_share_its_library_and_instances(tmp_path
     after = fmu_cache.counters()
     assert (after.loads, after.instantiations, after.resets) == (before.loads, before.instantiations,
                                                                  before.resets + 16)
-    assert len(fmu_cache._registry.by_path) <= 4
+    assert sum(not os.path.exists(path) for path in fmu_cache._registry.by_path) <= 3  # not all 8
