@@ -180,15 +180,25 @@ def test_folders_left_by_ended_processes_are_removed_and_those_of_live_ones_kept
 
 
 def test_copies_of_one_fmu_at_new_paths_share_its_library_and_instances(tmp_path, monkeypatch):
+    import zipfile
+
     monkeypatch.setattr(fmu_cache, "MAX_PATHS", 3)  # as an SSP extracted into a new folder per run does
-    Master(approach_and_touch_system(4), step=1e-2).simulate(0.0, 0.1)
-    before = fmu_cache.counters()
-    for run in range(8):
+    unique = tmp_path / "unique.fmu"  # content no other test loads: only the copies below name it
+    shutil.copyfile(ROOT / "dist" / "ContactPlant.fmu", unique)
+    with zipfile.ZipFile(unique, "a") as archive:
+        archive.comment = f"{tmp_path}".encode()
+
+    def run_a_copy(run: int) -> None:
         copy = tmp_path / str(run) / "ContactPlant.fmu"
         copy.parent.mkdir()
-        shutil.copyfile(ROOT / "dist" / "ContactPlant.fmu", copy)
+        shutil.copyfile(unique, copy)
         Master(approach_and_touch_system(4, plant_fmu=copy), step=1e-2).simulate(0.0, 0.1)
         shutil.rmtree(copy.parent)
+
+    run_a_copy(0)
+    before = fmu_cache.counters()
+    for run in range(1, 9):
+        run_a_copy(run)
     after = fmu_cache.counters()
     assert (after.loads, after.instantiations, after.resets) == (before.loads, before.instantiations,
                                                                  before.resets + 16)
