@@ -266,21 +266,10 @@ class _Slave:
         return checked
 
     def _typed_get(self, kind: str):
-        """A call that reads a list of value references of one type and returns a list of values."""
+        """FMPy's method that reads a list of value references of one type (the profiled path)."""
         if kind not in self._GET:
             raise MasterError(f"{self.name}: variables of type {kind} are not supported")
-        if self.profile:
-            return {"Real": self.slave.getReal, "Boolean": self.slave.getBoolean}.get(kind, self.slave.getInteger)
-        function, ctype = self._GET[kind]
-        call = self._direct(function)
-
-        def get(refs):
-            n = len(refs)
-            values = (ctype * n)()
-            call((fmi2ValueReference * n)(*refs), n, values)
-            return list(values)
-
-        return get
+        return {"Real": self.slave.getReal, "Boolean": self.slave.getBoolean}.get(kind, self.slave.getInteger)
 
     def reader(self, name: str):
         """A call without arguments that reads one variable (resolved once, for the stepping loop)."""
