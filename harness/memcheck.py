@@ -26,10 +26,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from harness.fmi_log import FmiLog
+from harness.fmu_cache import extract_fmu
 from harness.master import Master, System
 from harness.scenario import approach_and_touch_system
 
@@ -61,7 +62,7 @@ class BareLoop:
         for spec in system.instances:
             description = read_model_description(str(spec.fmu))
             unzipped = self.folder / spec.name
-            extract(str(spec.fmu), str(unzipped))
+            extract_fmu(Path(spec.fmu), unzipped)
             self.slaves[spec.name] = FMU2Slave(guid=description.guid, unzipDirectory=str(unzipped),
                                                modelIdentifier=description.coSimulation.modelIdentifier,
                                                instanceName=spec.name)
