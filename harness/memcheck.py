@@ -9,9 +9,10 @@ event location) one after another in this process, each with a new ``Master``, a
 Beside it, in the same process, the floor: a bare FMPy FMU2Slave loop over the same communication points
 as the master's scenario (each FMU loaded once; per scenario fmi2Instantiate, setup, initialization with
 the same start values and parameter binding, doStep over the same intervals with the outputs exchanged,
-fmi2Terminate, fmi2FreeInstance; no state saving, no event location).  It runs ``--floor-runs`` scenarios
-before the first and after the last memory sample (it leaks a little per fmi2Instantiate with PythonFMU,
-so it is kept out of the measured stretch); its median is the figure the master is compared with.
+fmi2Terminate, fmi2FreeInstance; no state saving, no event location), ``--floor-runs`` scenarios after
+each sample, so that both are timed under the same load.  The floor runs in a child process of its own (it
+waits while ours run): with PythonFMU it leaks at each fmi2Instantiate, and in this process that made our
+runs' memory grow too.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import argparse
 import gc
 import json
 import math
+import multiprocessing
+import os
 import shutil
 import statistics
 import tempfile
@@ -132,6 +135,39 @@ def communication_points(values) -> list[float]:
     return points
 
 
+def _floor_process(connection, strategy: int, points: list[float]) -> None:
+    """The floor in a process of its own: times ``n`` scenarios for each ``n`` received, until None."""
+    loop = BareLoop(approach_and_touch_system(strategy))
+    try:
+        connection.send(loop.run(points))
+        while (runs := connection.recv()) is not None:
+            connection.send(time_floor(loop, points, runs))
+    finally:
+        loop.close()
+        connection.close()
+        os._exit(0)  # no interpreter finalization with PythonFMU loaded (README, Process exit)
+
+
+class FloorProcess:
+    """The bare loop in a child process: timed beside our runs, without adding its own leaks to ours."""
+
+    def __init__(self, strategy: int, points: list[float]):
+        context = multiprocessing.get_context("spawn")
+        self.connection, child = context.Pipe()
+        self.process = context.Process(target=_floor_process, args=(child, strategy, points), daemon=True)
+        self.process.start()
+        child.close()
+        self.final = self.connection.recv()
+
+    def time(self, runs: int) -> list[float]:
+        self.connection.send(runs)
+        return self.connection.recv()
+
+    def close(self) -> None:
+        self.connection.send(None)
+        self.process.join(timeout=60)
+
+
 def time_floor(loop: BareLoop, points: list[float], runs: int) -> list[float]:
     seconds = []
     for _ in range(runs):
@@ -148,65 +184,69 @@ def check(runs: int, every: int, floor_runs: int, strategy: int, step: float, st
 
     first = scenario()
     points = communication_points(first.values)
-    loop = BareLoop(approach_and_touch_system(strategy))
-    floor_before = time_floor(loop, points, floor_runs)
-    floor_final = loop.run(points)
+    floor = FloorProcess(strategy, points)
+    floor_final = floor.final
     agree = all(math.isclose(floor_final[name], float(first.values[name][-1]), rel_tol=1e-9, abs_tol=1e-12)
                 for name in floor_final)
     out(f"scenario: strategy {strategy}, h = {step} s, {stop_time} s simulated, event location; "
         f"{len(points) - 1} communication steps; floor ends on the master's final values: {agree}")
-    out(f"bare FMU2Slave loop: {1e3 * statistics.median(floor_before):.2f} ms per scenario "
-        f"(median of {floor_runs})")
-    out(f"{'runs':>8} {'RSS MB':>9} {'maps':>6} {'RSS %/1000':>11} {'maps %/1000':>12} {'ms/scenario':>12}")
-    samples, block, all_seconds = [], [], []
+    out(f"{'runs':>8} {'RSS MB':>9} {'maps':>6} {'RSS %/1000':>11} {'maps %/1000':>12} {'ms/scenario':>12} "
+        f"{'floor ms':>9} {'ratio':>6}")
+    baseline_run = min(BASELINE_RUN, runs)
+    samples, block, ours_seconds, floor_seconds = [], [], [], []
     baseline = None
+    grown = [0.0, 0]  # RSS (MB) and maps gained since run 100
     for run in range(1, runs + 1):
         started = time.perf_counter()
         scenario()
         elapsed = time.perf_counter() - started
         block.append(elapsed)
-        all_seconds.append(elapsed)
-        if run == min(BASELINE_RUN, runs):
+        ours_seconds.append(elapsed)
+        if run == baseline_run:
             gc.collect()
             baseline = process_memory()
         if run % every == 0 or run == runs:
             gc.collect()  # memory in use, not cyclic garbage waiting for the collector
             rss, maps = process_memory()
-            since = run - min(BASELINE_RUN, runs)
-            rss_growth = growth_per_thousand(baseline[0], rss, since)
-            maps_growth = growth_per_thousand(baseline[1], maps, since)
+            if baseline is not None:
+                grown = [rss - baseline[0], maps - baseline[1]]
+            floor_block = floor.time(floor_runs)
+            floor_seconds += floor_block
+            since = run - baseline_run
+            rss_growth = growth_per_thousand(baseline[0], baseline[0] + grown[0], since) if baseline else 0.0
+            maps_growth = growth_per_thousand(baseline[1], baseline[1] + grown[1], since) if baseline else 0.0
+            ours_ms, floor_ms = 1e3 * statistics.median(block), 1e3 * statistics.median(floor_block)
             samples.append({"runs": run, "rss_mb": rss, "maps": maps, "rss_percent_per_1000": rss_growth,
-                            "maps_percent_per_1000": maps_growth,
-                            "ms_per_scenario": 1e3 * statistics.median(block)})
-            out(f"{run:>8} {rss:>9.1f} {maps:>6} {rss_growth:>11.3f} {maps_growth:>12.3f} "
-                f"{1e3 * statistics.median(block):>12.2f}")
+                            "maps_percent_per_1000": maps_growth, "ms_per_scenario": ours_ms,
+                            "floor_ms_per_scenario": floor_ms})
+            out(f"{run:>8} {rss:>9.1f} {maps:>6} {rss_growth:>11.3f} {maps_growth:>12.3f} {ours_ms:>12.2f} "
+                f"{floor_ms:>9.2f} {ours_ms / floor_ms:>6.2f}")
             block = []
-    floor_after = time_floor(loop, points, floor_runs)
-    loop.close()
-    ours = statistics.median(all_seconds)
-    floor = statistics.median(floor_before + floor_after)
+    floor.close()
+    ours, floor = statistics.median(ours_seconds), statistics.median(floor_seconds)
     summary = {
         "runs": runs,
         "communication_steps": len(points) - 1,
         "ms_per_scenario": 1e3 * ours,
         "floor_ms_per_scenario": 1e3 * floor,
-        "floor_ms_before": 1e3 * statistics.median(floor_before),
-        "floor_ms_after": 1e3 * statistics.median(floor_after),
+        "floor_runs": len(floor_seconds),
         "ratio_to_floor": ours / floor,
         "scenarios_per_minute": 60.0 / ours,
         "rss_mb_at_run_100": baseline[0],
         "maps_at_run_100": baseline[1],
+        "rss_mb_grown": grown[0],
+        "maps_grown": grown[1],
         "rss_percent_per_1000": samples[-1]["rss_percent_per_1000"],
         "maps_percent_per_1000": samples[-1]["maps_percent_per_1000"],
         "samples": samples,
     }
     out(f"ours: {summary['ms_per_scenario']:.2f} ms per scenario (median of {runs}), "
-        f"{summary['scenarios_per_minute']:.0f} per minute in one process; "
-        f"bare FMU2Slave loop: {summary['floor_ms_per_scenario']:.2f} ms "
-        f"({summary['floor_ms_before']:.2f} before, {summary['floor_ms_after']:.2f} after); "
+        f"{summary['scenarios_per_minute']:.0f} per minute in one process; bare FMU2Slave loop: "
+        f"{summary['floor_ms_per_scenario']:.2f} ms (median of {len(floor_seconds)}, in blocks beside ours); "
         f"ratio {summary['ratio_to_floor']:.2f}")
-    out(f"growth after run {BASELINE_RUN}: RSS {summary['rss_percent_per_1000']:+.3f} % and memory maps "
-        f"{summary['maps_percent_per_1000']:+.3f} % per 1000 runs")
+    out(f"growth during our runs after run {baseline_run}: RSS {grown[0]:+.1f} MB "
+        f"({summary['rss_percent_per_1000']:+.3f} % "
+        f"per 1000 runs), memory maps {grown[1]:+d} ({summary['maps_percent_per_1000']:+.3f} % per 1000 runs)")
     return summary
 
 
@@ -215,8 +255,8 @@ def register_cli(commands) -> None:
                                  description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=2000, help="scenarios to run (default 2000)")
     parser.add_argument("--every", type=int, default=1000, help="print a sample every N runs (default 1000)")
-    parser.add_argument("--floor-runs", type=int, default=200,
-                        help="bare FMU2Slave scenarios before and after (default 200)")
+    parser.add_argument("--floor-runs", type=int, default=20,
+                        help="bare FMU2Slave scenarios after each sample (default 20)")
     parser.add_argument("--strategy", type=int, default=4, choices=range(5))
     parser.add_argument("--step", type=float, default=1e-2, help="communication step in s (default 0.01)")
     parser.add_argument("--stop-time", type=float, default=1.0, help="simulated time in s (default 1.0)")
