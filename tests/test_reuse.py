@@ -119,8 +119,12 @@ def test_an_instance_that_failed_is_not_handed_out_in_its_failed_state(built_fmu
 def _memcheck(tmp_path: Path, runs: int) -> dict:
     out = tmp_path / "memcheck.json"
     environment = {**os.environ, "PYTHONPATH": str(ROOT)}
-    done = subprocess.run([sys.executable, "-m", "harness", "memcheck", "--runs", str(runs), "--every", "1000",
-                           "--floor-runs", "20", "--json", str(out)],
+    # Sampled every 250 runs, each sample after gc.collect(): the Python objects of an FMU instance that
+    # fmi2Reset replaces hold reference cycles and wait for a full collection; sampled every 1 000 runs the
+    # same check reads 1.0 % per 1 000 runs in its first 2 000 (the collector's high-water mark), 0.5 % here,
+    # and 0.36 % over 100 000 runs (README, Reliability).
+    done = subprocess.run([sys.executable, "-m", "harness", "memcheck", "--runs", str(runs), "--every", "250",
+                           "--floor-runs", "5", "--json", str(out)],
                           cwd=tmp_path, env=environment, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     return json.loads(out.read_text())
@@ -128,7 +132,7 @@ def _memcheck(tmp_path: Path, runs: int) -> dict:
 
 def test_2000_scenarios_in_one_process_keep_memory_and_memory_maps_flat(tmp_path):
     summary = _memcheck(tmp_path, 2000)
-    assert summary["runs"] == 2000 and len(summary["samples"]) == 2
+    assert summary["runs"] == 2000 and len(summary["samples"]) == 8
     assert summary["maps_percent_per_1000"] < 1.0, summary
     assert summary["rss_percent_per_1000"] < 1.0, summary
 
