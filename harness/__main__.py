@@ -18,6 +18,7 @@ COMMANDS = {
     "bench": ("harness.bench", "work-precision benchmark of the masters"),
     "sweep": ("harness.sweep_cli", "parameter sweeps and robustness maps over many co-simulations"),
     "exitcheck": ("harness.exitcheck", "count clean exits of processes that load the FMUs"),
+    "memcheck": ("harness.memcheck", "many runs in one process: memory, memory maps and time per scenario"),
 }
 
 

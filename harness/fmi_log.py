@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from ctypes import byref
 from dataclasses import dataclass
 
 from fmpy import calloc, free
@@ -29,32 +28,28 @@ class LogMessage:
 
 
 class FmiLog:
-    """An fmi2CallbackFunctions whose logger appends every message to ``self.messages``.
+    """The messages of one co-simulation: ``self.messages``, in the order the FMUs logged them.
 
-    Keep the object alive as long as the FMU instance that uses ``self.callbacks``.
+    ``callbacks`` is an fmi2CallbackFunctions that logs here; keep this object alive as long as any FMU
+    instance created with it.  Instances that outlive one co-simulation (``harness.fmu_cache``) log through
+    a ``LogRelay`` of their own instead, pointed at the current FmiLog.
     """
 
     def __init__(self, echo=None):
         self.messages: list[LogMessage] = []
         self._echo = echo
+        self._relay: LogRelay | None = None
 
-        def logger(_environment, instance_name, status, category, message):
-            entry = LogMessage(_text(instance_name), int(status), _text(category), _text(message))
-            self.messages.append(entry)
-            if self._echo is not None:
-                self._echo(entry)
+    def add(self, entry: LogMessage) -> None:
+        self.messages.append(entry)
+        if self._echo is not None:
+            self._echo(entry)
 
-        self._logger = fmi2CallbackLoggerTYPE(logger)
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = self._logger
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:  # formats printf-style messages; absent on some platforms
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(self.callbacks))
-        except Exception:  # noqa: BLE001 - the unformatted message is still recorded
-            pass
+    @property
+    def callbacks(self) -> fmi2CallbackFunctions:
+        if self._relay is None:
+            self._relay = LogRelay(self)
+        return self._relay.callbacks
 
     def problems(self, instance: str | None = None) -> list[LogMessage]:
         """Messages with a status worse than OK (of one instance, if named).
@@ -79,3 +74,32 @@ def _text(value) -> str:
     if value is None:
         return ""
     return value.decode("utf-8", "replace") if isinstance(value, bytes) else str(value)
+
+
+class LogRelay:
+    """An fmi2CallbackFunctions whose logger hands every message to ``self.target`` (an FmiLog or None).
+
+    An FMU may keep the pointer to the callbacks it was instantiated with and call the logger through it
+    from any later call (PythonFMU does): this object, and with it the struct and the logger's C thunk,
+    must live as long as the instance.  Point ``target`` at the log of whoever uses the instance now.
+
+    FMPy's printf-formatting proxy (``fmpy.logging.addLoggerProxy``) is not used: it keeps one logger for
+    the whole process, the last one given to it (FMPy's ``simulate_fmu`` gives it one of its own that is
+    freed when it returns), so an instance that outlives its Master would log through someone else's, or a
+    freed, logger.  Messages are recorded as the FMU passes them: PythonFMU FMUs format their own; a C
+    FMU's printf arguments are not substituted.
+    """
+
+    def __init__(self, target: FmiLog | None = None):
+        self.target = target
+
+        def logger(_environment, instance_name, status, category, message):
+            target = self.target
+            if target is not None:
+                target.add(LogMessage(_text(instance_name), int(status), _text(category), _text(message)))
+
+        self._logger = fmi2CallbackLoggerTYPE(logger)
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = self._logger
+        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
