@@ -35,7 +35,19 @@ from pathlib import Path
 import numpy as np
 import pythonfmu  # noqa: F401 - see below
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2False, fmi2Integer, fmi2Real, fmi2ValueReference, fmi2Warning
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2Boolean,
+    fmi2Discard,
+    fmi2False,
+    fmi2Integer,
+    fmi2Pending,
+    fmi2Real,
+    fmi2String,
+    fmi2Terminated,
+    fmi2ValueReference,
+    fmi2Warning,
+)
 
 from harness import events, fmu_cache
 from harness.fmi_log import FmiLog
@@ -47,6 +59,14 @@ from harness.fmi_log import FmiLog
 MAX_EVENTS_AT_ONE_INSTANT = 20
 MAX_STEPS = 10_000_000  # communication steps a run may take, by default (Master(max_steps=...), --max-steps)
 HANG_GRACE_SECONDS = 2.0  # how long a stop request waits for an FMU call to return before escalating
+
+
+class _Terminated(Exception):
+    """An FMU asked to end the simulation (fmi2Discard from doStep, fmi2Terminated true) at ``time``."""
+
+    def __init__(self, instance: str, time: float):
+        super().__init__(instance, time)
+        self.instance, self.time = instance, time
 
 
 class MasterError(RuntimeError):
@@ -154,6 +174,7 @@ class SimulationResult:
     complete: bool = True
     error: str | None = None
     parameters: dict[str, float] = field(default_factory=dict)  # "instance.name": value after initialization
+    ended_by: str | None = None  # set where an FMU ended the run before the stop time (the result is complete)
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.values[name]
@@ -212,6 +233,18 @@ def _describe(activity: tuple) -> str:
     return f"the master was in {call}" if name is None else f"instance {name!r} was in {call}"
 
 
+def _settable(variable) -> bool:
+    """Whether FMI 2.0 lets a master set ``variable`` before or during initialization: a parameter or input,
+    or any variable with initial exact or approx, but never a constant or a calculated parameter."""
+    if variable.variability == "constant" or variable.causality == "calculatedParameter":
+        return False
+    return variable.causality in ("parameter", "input") or variable.initial in ("exact", "approx")
+
+
+def _article(word: str) -> str:
+    return "an" if word[:1] in "aeiou" else "a"
+
+
 def _typed_start_value(kind: str, value):
     """``value`` as a start value of an FMI variable of type ``kind``, or None if it does not fit."""
     if kind in ("Integer", "Enumeration"):
@@ -231,6 +264,8 @@ def _typed_start_value(kind: str, value):
         if isinstance(value, (bool, int, float)) and value in (0, 1):
             return bool(value)
         return None
+    if kind == "String":
+        return value if isinstance(value, str) else None
     if kind == "Real":
         if isinstance(value, bool):
             return None
@@ -290,6 +325,14 @@ class _Slave:
         ]
         self._do_step = self._make_do_step()
 
+    def asks_to_terminate(self) -> bool:
+        """After fmi2Discard: whether the FMU wants the simulation to end (fmi2GetBooleanStatus(fmi2Terminated);
+        an FMU that cannot say does not)."""
+        try:
+            return bool(self.slave.getBooleanStatus(fmi2Terminated))
+        except Exception:  # noqa: BLE001 - the status function is optional in effect (PythonFMU: fmi2Error)
+            return False
+
     def close(self) -> None:
         """fmi2Terminate, and give the instance back to the process's pool (fmu_cache) for reuse."""
         for name in self.FMI_CALLS:  # the profiling wrappers belong to this run only
@@ -335,10 +378,12 @@ class _Slave:
     # which the profiler times.
 
     _GET = {"Real": ("fmi2GetReal", fmi2Real), "Integer": ("fmi2GetInteger", fmi2Integer),
-            "Enumeration": ("fmi2GetInteger", fmi2Integer), "Boolean": ("fmi2GetBoolean", fmi2Boolean)}
+            "Enumeration": ("fmi2GetInteger", fmi2Integer), "Boolean": ("fmi2GetBoolean", fmi2Boolean),
+            "String": ("fmi2GetString", fmi2String)}
     _SET = {"Real": ("fmi2SetReal", fmi2Real, float), "Integer": ("fmi2SetInteger", fmi2Integer, int),
             "Enumeration": ("fmi2SetInteger", fmi2Integer, int),
-            "Boolean": ("fmi2SetBoolean", fmi2Boolean, lambda value: 1 if value else 0)}
+            "Boolean": ("fmi2SetBoolean", fmi2Boolean, lambda value: 1 if value else 0),
+            "String": ("fmi2SetString", fmi2String, lambda value: str(value).encode("utf-8"))}
 
     def _direct(self, function: str):
         call, component = self.slave._functions[function], self.slave.component
@@ -354,7 +399,8 @@ class _Slave:
         """FMPy's method that reads a list of value references of one type (the profiled path)."""
         if kind not in self._GET:
             raise MasterError(f"{self.name}: variables of type {kind} are not supported")
-        return {"Real": self.slave.getReal, "Boolean": self.slave.getBoolean}.get(kind, self.slave.getInteger)
+        return {"Real": self.slave.getReal, "Boolean": self.slave.getBoolean,
+                "String": self.slave.getString}.get(kind, self.slave.getInteger)
 
     def reader(self, name: str):
         """A call without arguments that reads one variable (resolved once, for the stepping loop)."""
@@ -375,6 +421,8 @@ class _Slave:
 
         if v.type == "Boolean":
             return lambda: bool(read())
+        if v.type == "String":  # the FMU owns the text only until its next call: copied at once
+            return lambda: (read() or b"").decode("utf-8")
         return read
 
     def writer(self, name: str):
@@ -383,8 +431,10 @@ class _Slave:
             raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
         function, ctype, cast = self._SET[v.type]
         if self.profile:
-            put = getattr(self.slave, "s" + function[5:])  # setReal, setInteger, setBoolean
+            put = getattr(self.slave, "s" + function[5:])  # setReal, setInteger, setBoolean, setString
             refs = [v.valueReference]
+            if v.type == "String":  # FMPy encodes it
+                return lambda value: put(refs, [str(value)])
             return lambda value: put(refs, [cast(value)])
         call, ref, slot = self._direct(function), (fmi2ValueReference * 1)(v.valueReference), (ctype * 1)()
 
@@ -406,6 +456,8 @@ class _Slave:
             call(references, n, values)
             return values[:]
 
+        if kind == "String":
+            return lambda: [(text or b"").decode("utf-8") for text in read()]
         return read
 
     def output_row(self) -> list:
@@ -587,6 +639,16 @@ class Master:
         self.exchange_order = self._feedthrough_order()
         self._transfers = [(source.reader(output), target.writer(variable))
                            for (source, output), (target, variable) in self.exchange_order]
+        for what, refs, allowed in (("an event indicator", [ref for ref, _ in self.indicators],
+                                     ("Real", "Integer", "Enumeration", "Boolean")),
+                                    ("a time-event source", self.time_sources, ("Real",)),
+                                    ("an event hint", [self._ref(name, "output") for name in self.system.event_hints],
+                                     ("Real",))):
+            for slave, variable in refs:
+                kind = slave.variable(variable).type
+                if kind not in allowed:
+                    raise MasterError(f"{slave.name}.{variable} is a {kind} and cannot be {what}; allowed: "
+                                      f"{', '.join(allowed)}")
         self._indicator_reads = [
             (indicator.variable, slave.reader(variable), indicator.level, indicator.direction,
              slave.variable(variable).type == "Real")
@@ -671,6 +733,7 @@ class Master:
         self.stats = Statistics({})
         self.rows: list[tuple] = []
         self.parameters = {}
+        self._ended_by = None
         self._activity = None
         self._begin_watch()
         try:
@@ -694,7 +757,11 @@ class Master:
             for slave in self.slaves.values():
                 slave.fmu_seconds, slave.fmu_calls = 0.0, 0  # count the stepping loop only
             started = time.perf_counter()
-            self._run(start_time, stop_time)
+            try:
+                self._run(start_time, stop_time)
+            except _Terminated as ended:  # a complete result that ends where the FMU ended it
+                self._ended_by = (f"instance {ended.instance!r} ended the simulation at t = {ended.time!r} s "
+                                  "(fmi2Discard with fmi2Terminated)")
             self.stats.loop_seconds = time.perf_counter() - started
         except StartValueError:
             raise
@@ -720,12 +787,20 @@ class Master:
             slave = self.slaves[spec.name]
             typed = self._start_values[spec.name] = {}
             for name, value in spec.start_values.items():
-                kind = slave.variable(name).type
+                variable = slave.variable(name)
+                if not _settable(variable):
+                    settable = sorted(v.name for v in slave.variables.values() if _settable(v))
+                    raise StartValueError(
+                        f"start value {spec.name}.{name}: {spec.name}.{name} is {_article(variable.causality)} "
+                        f"{variable.causality} ({variable.variability}) and cannot be set; settable variables of "
+                        f"{spec.name!r}: {', '.join(settable)}")
+                kind = variable.type
                 converted = _typed_start_value(kind, value)
                 if converted is None:
                     allowed = {"Integer": "a whole number from -2147483648 to 2147483647",
                                "Enumeration": "a whole number from -2147483648 to 2147483647",
-                               "Boolean": "0, 1, true or false", "Real": "a finite number"}.get(kind, "?")
+                               "Boolean": "0, 1, true or false", "Real": "a finite number",
+                               "String": "a text"}.get(kind, "?")
                     raise StartValueError(f"start value {spec.name}.{name} = {value!r}: {spec.name}.{name} is "
                                           f"{'an' if kind[0] in 'AEIOU' else 'a'} {kind}; allowed: {allowed}")
                 typed[name] = converted
@@ -883,6 +958,13 @@ class Master:
             try:
                 slave.do_step(t, h)
             except FMICallException as error:
+                status = getattr(error, "status", None)
+                if status == fmi2Discard and slave.asks_to_terminate():
+                    raise _Terminated(slave.name, t) from None
+                if status == fmi2Pending:
+                    raise MasterError(f"instance {slave.name!r} ({slave.path.name}) returned fmi2Pending from "
+                                      f"doStep(t={t!r}, h={h!r}): asynchronous steps (canRunAsynchronuously) "
+                                      "are not supported by this master") from None
                 raise self._failure(slave, f"doStep(t={t!r}, h={h!r})", error) from None
         self._activity = None
 
@@ -940,10 +1022,11 @@ class Master:
         dtypes = [("time", np.float64)]
         for slave in self.slaves.values():
             for v in slave.outputs:
-                kind = {"Real": np.float64, "Boolean": np.bool_}.get(v.type, np.int64)
+                kind = {"Real": np.float64, "Boolean": np.bool_, "String": object}.get(v.type, np.int64)
                 dtypes.append((f"{slave.name}.{v.name}", kind))
         values = np.array(self.rows, dtype=dtypes)
-        return SimulationResult(values, self.stats, list(self.log.messages), complete, error, self.parameters)
+        return SimulationResult(values, self.stats, list(self.log.messages), complete, error, self.parameters,
+                                getattr(self, "_ended_by", None))
 
     def _parameter_values(self) -> dict[str, float]:
         values = {}

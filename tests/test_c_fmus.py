@@ -93,3 +93,72 @@ def test_a_chain_of_feedthrough_fmus_answers_at_the_same_instant(c_fmus, reverse
     values = Master(system, step=0.1).simulate(0.0, 1.0).values
     assert len(values) == 11
     assert np.allclose(values["second.y"], 6.0 * values["time"], rtol=0, atol=1e-12)
+
+
+def test_an_fmu_that_ends_the_simulation_ends_it_cleanly_as_in_fmpy(c_fmus):
+    """fmi2Discard with fmi2Terminated true: a complete result up to the last successful step, and a message
+    saying who ended it; FMPy's simulate_fmu stops at the same instant."""
+    system = System([Instance("counter", c_fmus["Counter"], {"limit": 5})])
+    result = Master(system, step=0.1).simulate(0.0, 3.0)
+    assert result.complete and result.error is None
+    assert result.ended_by == "instance 'counter' ended the simulation at t = 0.5 s (fmi2Discard with fmi2Terminated)"
+    assert result.values["time"][-1] == pytest.approx(0.5)
+    assert list(result.values["counter.count"]) == [0, 1, 2, 3, 4, 5]
+    fmpy_result = simulate_fmu(str(c_fmus["Counter"]), stop_time=3.0, output_interval=0.1)
+    assert fmpy_result["time"][-1] == pytest.approx(result.values["time"][-1])
+    assert fmpy_result["count"][-1] == result.values["counter.count"][-1]
+    assert any(m.status == 1 and "count is at its limit" in m.message for m in result.messages)  # the warning
+
+
+def test_a_discard_without_terminated_is_an_error_naming_the_fmu(tmp_path, c_fmus):
+    """The same FMU whose status function says 'not terminated' (a PythonFMU-style refusal): an error."""
+    from harness.master import MasterError, _Slave
+
+    system = System([Instance("counter", c_fmus["Counter"], {"limit": 2})])
+    original = _Slave.asks_to_terminate
+    try:
+        _Slave.asks_to_terminate = lambda self: False
+        with pytest.raises(MasterError, match=r"instance 'counter' \(Counter.fmu\) failed in doStep\(t=0.2"):
+            Master(system, step=0.1).simulate(0.0, 1.0)
+    finally:
+        _Slave.asks_to_terminate = original
+
+
+def test_every_fmi_type_is_set_connected_recorded_and_written(c_fmus, tmp_path):
+    """Real, Integer, Enumeration, Boolean and String: start values set, outputs connected to inputs of a second
+    instance, recorded, and written by results_io."""
+    from harness.results_io import column_types, read_csv_rows, write_csv
+
+    starts = {"r_in": 2.5, "i_in": 7, "e_in": 2, "b_in": True, "s_in": 'a "quoted", text'}
+    pairs = [("r_out", "r_in"), ("i_out", "i_in"), ("e_out", "e_in"), ("b_out", "b_in"), ("s_out", "s_in")]
+    system = System([Instance("first", c_fmus["AllTypes"], starts), Instance("second", c_fmus["AllTypes"])],
+                    connections=[Connection(f"first.{out}", f"second.{inp}") for out, inp in pairs])
+    values = Master(system, step=0.1).simulate(0.0, 0.3).values
+    assert values.dtype["first.s_out"] == object and values.dtype["first.b_out"] == np.bool_
+    last = values[-1]
+    assert (last["first.r_out"], last["first.i_out"], last["first.e_out"], last["first.b_out"],
+            last["first.s_out"]) == (2.5, 7, 2, True, 'a "quoted", text')
+    assert (last["second.r_out"], last["second.i_out"], last["second.e_out"], last["second.b_out"],
+            last["second.s_out"]) == (2.5, 7, 2, True, 'a "quoted", text')
+    assert values["second.s_out"][0] == "start"  # its own start value until the first step
+    out = write_csv(tmp_path / "types.csv", values, types=column_types(values, system))
+    header, rows = read_csv_rows(out)
+    last_row = dict(zip(header, rows[-1]))
+    assert last_row["second.s_out"] == 'a "quoted", text' and last_row["second.b_out"] == 1
+
+
+def test_a_variable_that_cannot_be_set_is_named_with_those_that_can(c_fmus):
+    from harness.master import StartValueError
+
+    system = System([Instance("ball", c_fmus["BouncingBall"], {"v": 1.0})])
+    with pytest.raises(StartValueError, match=r"ball\.v is an output .* cannot be set; settable variables of "
+                                              r"'ball': e, g$"):
+        Master(system, step=0.1).simulate(0.0, 1.0)
+
+
+def test_a_string_cannot_be_an_event_indicator(c_fmus):
+    from harness.master import MasterError
+
+    system = System([Instance("types", c_fmus["AllTypes"])], indicators=[EventIndicator("types.s_out")])
+    with pytest.raises(MasterError, match=r"types\.s_out is a String and cannot be an event indicator"):
+        Master(system, step=0.1).simulate(0.0, 1.0)

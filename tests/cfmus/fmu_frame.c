@@ -43,7 +43,8 @@ static void log_message(Model *m, fmi2Status status, const char *category, const
     va_start(args, format);
     vsnprintf(text, sizeof text, format, args);
     va_end(args);
-    m->callbacks->logger(m->callbacks->componentEnvironment, m->name, status, category, "%s", text);
+    /* formatted here, passed as the message: a host's logger need not handle printf arguments */
+    m->callbacks->logger(m->callbacks->componentEnvironment, m->name, status, category, text);
 }
 
 static fmi2Status bad_reference(Model *m, const char *kind, fmi2ValueReference vr) {
