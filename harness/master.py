@@ -39,6 +39,7 @@ from fmpy.fmi2 import (
     FMU2Slave,
     fmi2Boolean,
     fmi2Discard,
+    fmi2Error,
     fmi2False,
     fmi2Integer,
     fmi2Pending,
@@ -955,11 +956,15 @@ class Master:
         for slave in self.slaves.values():
             self._activity = (slave.name, "doStep", t, h)
             self._seq += 1
+            logged = len(self.log.messages)
             try:
                 slave.do_step(t, h)
             except FMICallException as error:
                 status = getattr(error, "status", None)
-                if status == fmi2Discard and slave.asks_to_terminate():
+                # an FMU that ends the simulation ends it; one that logged an error with it has failed
+                # (PythonFMU reports fmi2Terminated after any doStep that returned False)
+                failed = any(m.instance == slave.name and m.status >= fmi2Error for m in self.log.messages[logged:])
+                if status == fmi2Discard and not failed and slave.asks_to_terminate():
                     raise _Terminated(slave.name, t) from None
                 if status == fmi2Pending:
                     raise MasterError(f"instance {slave.name!r} ({slave.path.name}) returned fmi2Pending from "
