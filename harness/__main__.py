@@ -7,6 +7,8 @@ import importlib
 import os
 import sys
 
+from harness.cli_util import VersionAction
+
 # Each command's module is imported only when that command runs (``simulate`` needs neither matplotlib nor
 # the reference solutions); the one-line help is for the list of commands.
 COMMANDS = {
@@ -29,6 +31,7 @@ def plain(docstring: str | None) -> str | None:
 def build_parser(command: str | None = None) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The parser and the sub-parser of each command; only ``command``'s is complete (None: every one)."""
     parser = argparse.ArgumentParser(prog="python -m harness", description=plain(__doc__))
+    parser.add_argument("--version", action=VersionAction)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, summary) in COMMANDS.items():
         if command is None or name == command:

@@ -37,3 +37,17 @@ def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None 
             raise argparse.ArgumentTypeError(f"start value {name}={text!r} must be finite")
         values[name] = value
     return values
+
+
+class VersionAction(argparse.Action):
+    """``--version``: print the project's version (looked up only when asked) and exit."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0,
+                         help=help or "print the project's version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from harness.results_io import project_version
+
+        print(f"harness {project_version() or 'unknown'}")
+        parser.exit()

@@ -1,0 +1,176 @@
+"""Any system from the command line: ``--fmu``, ``--connect``, ``--event`` ... specs, and the checks made on a
+``System`` before it runs (variables that exist, start values that can be set), from the FMUs' model
+descriptions.  Every problem is a ``SpecError`` (a usage error) naming the bad text and what is allowed."""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import replace
+from pathlib import Path
+
+from harness.master import Connection, EventIndicator, Instance, System
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+EVENT_SYNTAX = "INSTANCE.VAR[:rising|falling][@LEVEL]"
+_DIRECTIONS = {"rising": 1, "falling": -1, "both": 0}
+
+
+class SpecError(ValueError):
+    """A command-line spec or a system that cannot run as given; the message names what is allowed."""
+
+
+def parse_fmu_spec(text: str) -> tuple[str, Path]:
+    """``NAME=PATH`` or ``PATH`` (NAME: the file's stem)."""
+    name, equals, path = text.partition("=")
+    if not equals:
+        name, path = Path(text).stem, text
+    if not path:
+        raise SpecError(f"--fmu {text!r}: no file; allowed: [NAME=]PATH")
+    if not _NAME.match(name):
+        raise SpecError(f"--fmu {text!r}: instance name {name!r} is not an identifier (letters, digits, _); "
+                        "allowed: [NAME=]PATH, e.g. ball=BouncingBall.fmu")
+    return name, Path(path)
+
+
+def parse_qualified(text: str, option: str) -> str:
+    instance, dot, variable = text.partition(".")
+    if not dot or not instance or not variable:
+        raise SpecError(f"{option} {text!r}: allowed: INSTANCE.VAR, e.g. plant.Fc")
+    return text
+
+
+def parse_event_spec(text: str) -> EventIndicator:
+    """``ball.h``, ``ball.h:falling``, ``plant.Fc:rising@0.5``, ``ball.h@0.1``."""
+    head, at, level_text = text.partition("@")
+    variable, colon, direction_text = head.partition(":")
+    parse_qualified(variable, "--event")
+    if colon and direction_text not in _DIRECTIONS:
+        raise SpecError(f"--event {text!r}: direction {direction_text!r}; allowed: rising, falling "
+                        f"(none: both), as in {EVENT_SYNTAX}")
+    level = 0.0
+    if at:
+        try:
+            level = float(level_text)
+        except ValueError:
+            raise SpecError(f"--event {text!r}: level {level_text!r} is not a number; allowed: {EVENT_SYNTAX}") \
+                from None
+        if not math.isfinite(level):
+            raise SpecError(f"--event {text!r}: level {level_text!r} must be finite; allowed: {EVENT_SYNTAX}")
+    return EventIndicator(variable, _DIRECTIONS[direction_text] if colon else 0, level)
+
+
+def plain_system(fmus: list[str], connections: list[list[str]], start_values: dict) -> System:
+    """The ``System`` of ``--fmu [NAME=]PATH ... --connect SRC DST ...`` with ``--start-values``."""
+    instances: dict[str, Path] = {}
+    for text in fmus:
+        name, path = parse_fmu_spec(text)
+        if name in instances:
+            raise SpecError(f"--fmu {text!r}: instance name {name!r} is used twice; give each FMU a name of its "
+                            "own with NAME=PATH")
+        instances[name] = path
+    per_instance: dict[str, dict] = {name: {} for name in instances}
+    for qualified, value in start_values.items():
+        instance, _, variable = qualified.partition(".")
+        if instance not in per_instance or not variable:
+            raise SpecError(f"--start-values {qualified!r}: names must be INSTANCE.VAR with an instance of "
+                            f"--fmu; instances: {', '.join(instances)}")
+        per_instance[instance][variable] = value
+    links = [Connection(parse_qualified(source, "--connect"), parse_qualified(target, "--connect"))
+             for source, target in connections]
+    return System(instances=[Instance(name, path, per_instance[name]) for name, path in instances.items()],
+                  connections=links)
+
+
+def with_events(system: System, indicators: list[EventIndicator], time_events: list[str],
+                event_hints: list[str]) -> System:
+    """``system`` with more event indicators, time-event sources and event hints (those it has are kept)."""
+    return replace(system, indicators=[*system.indicators, *indicators],
+                   time_events=[*system.time_events, *(t for t in time_events if t not in system.time_events)],
+                   event_hints=[*system.event_hints, *(h for h in event_hints if h not in system.event_hints)])
+
+
+def model_variables(system: System) -> dict[str, dict]:
+    """``{instance: {variable name: ModelVariable}}`` of every instance, from its FMU's model description."""
+    from fmpy import read_model_description
+
+    found = {}
+    for instance in system.instances:
+        path = Path(instance.fmu)
+        if not path.is_file():
+            raise SpecError(f"instance {instance.name!r}: FMU file {str(path)!r} does not exist")
+        try:
+            description = read_model_description(str(path))
+        except Exception as error:  # noqa: BLE001 - anything fmpy cannot read is not an FMU for us
+            raise SpecError(f"instance {instance.name!r}: {str(path)!r} is not a readable FMU: {error}") from None
+        found[instance.name] = {v.name: v for v in description.modelVariables}
+    return found
+
+
+def settable(variable) -> bool:
+    """Whether a start value may be set: a parameter or input, or a variable with initial exact/approx; never a
+    constant."""
+    if variable.variability == "constant":
+        return False
+    return variable.causality in ("parameter", "input") or variable.initial in ("exact", "approx")
+
+
+def _describe(variable) -> str:
+    return f"causality {variable.causality}, variability {variable.variability}"
+
+
+def missing_variables(variables: dict[str, dict], names) -> list[str]:
+    """Those of ``names`` (``instance.variable``) that no instance declares."""
+    missing = []
+    for qualified in names:
+        instance, _, name = qualified.partition(".")
+        if name not in variables.get(instance, {}):
+            missing.append(qualified)
+    return missing
+
+
+def outputs_of(variables: dict[str, dict]) -> list[str]:
+    """Every output, as the master records them (instance by instance, in declaration order)."""
+    return [f"{instance}.{v.name}" for instance, declared in variables.items()
+            for v in declared.values() if v.causality == "output"]
+
+
+def check_system(system: System, variables: dict[str, dict]) -> None:
+    """Every variable the system names exists with a causality that fits; every start value can be set."""
+    known = ", ".join(variables)
+    for qualified, role, causalities in (
+            [(c.source, "--connect source", ("output",)) for c in system.connections]
+            + [(c.target, "--connect target", ("input", "parameter")) for c in system.connections]
+            + [(i.variable, "--event", ("output",)) for i in system.indicators]
+            + [(t, "--time-event", ("output",)) for t in system.time_events]
+            + [(h, "--event-hint", ("output",)) for h in system.event_hints]):
+        instance, _, name = qualified.partition(".")
+        if instance not in variables:
+            raise SpecError(f"{role} {qualified!r}: no instance {instance!r}; instances: {known}")
+        variable = variables[instance].get(name)
+        if variable is None or variable.causality not in causalities:
+            fitting = sorted(v.name for v in variables[instance].values() if v.causality in causalities)
+            what = "no such variable" if variable is None else f"it is {_describe(variable)}"
+            raise SpecError(f"{role} {qualified!r}: {what}; {' or '.join(causalities)} variables of "
+                            f"{instance!r}: {', '.join(fitting) or 'none'}")
+    bound = [b.target for b in system.bindings]
+    for instance in system.instances:
+        names = [*instance.start_values, *(t.partition(".")[2] for t in bound if t.partition(".")[0] == instance.name)]
+        for name in names:
+            declared = variables[instance.name]
+            variable = declared.get(name)
+            if variable is not None and settable(variable):
+                continue
+            allowed = ", ".join(sorted(v.name for v in declared.values() if settable(v))) or "none"
+            what = "no such variable" if variable is None else f"{instance.name}.{name} has {_describe(variable)}"
+            raise SpecError(f"start value {instance.name}.{name}: {what}, and cannot be set; settable variables "
+                            f"of {instance.name!r}: {allowed}")
+
+
+def names_used(system: System) -> list[str]:
+    """Every ``instance.variable`` the system connects, watches, binds or sets, in that order, once each."""
+    names = [name for c in system.connections for name in (c.source, c.target)]
+    names += [i.variable for i in system.indicators] + list(system.time_events) + list(system.event_hints)
+    names += [name for b in system.bindings for name in (b.source, b.target)]
+    names += [f"{i.name}.{variable}" for i in system.instances for variable in i.start_values]
+    return list(dict.fromkeys(names))
