@@ -12,8 +12,8 @@ from harness.cli_util import VersionAction
 # Each command's module is imported only when that command runs (``simulate`` needs neither matplotlib nor
 # the reference solutions); the one-line help is for the list of commands.
 COMMANDS = {
-    "simulate": ("harness.simulate_cli", "co-simulate plant and controller FMUs, locating contact and switching "
-                                         "events"),
+    "simulate": ("harness.simulate_cli", "co-simulate FMUs (by default the plant and the controller), locating "
+                                         "state and time events"),
     "design": ("harness.design", "offline design of the four bang-bang strategies (the paper's Table 1)"),
     "references": ("harness.reference", "regenerate the independent reference traces (tests/reference/)"),
     "figures": ("harness.figures", "write the paper's Figs. 2-6 (PNG) and Table 1 (Markdown)"),

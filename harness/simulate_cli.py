@@ -79,7 +79,7 @@ def _positive_int(text: str) -> int:
 
 def register_cli(subparsers) -> None:
     parser = subparsers.add_parser(
-        "simulate", help="co-simulate plant and controller FMUs, locating contact and switching events",
+        "simulate", help="co-simulate FMUs (by default the plant and the controller), locating state and time events",
         description=__doc__)
     parser.add_argument("--version", action=VersionAction)
     parser.add_argument("--strategy", type=int, choices=range(5), default=None, metavar="N",
