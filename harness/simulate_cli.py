@@ -214,6 +214,7 @@ class _Plan:
     columns: list[str] | None
     figure_columns: list[str]
     contact: bool
+    note: str | None = None  # why the generic summary replaces the approach-and-touch one (told with it)
 
 
 def _selected(values, columns: list[str] | None):
@@ -314,13 +315,11 @@ def _plan(args, start_values, folders) -> _Plan:
         columns = None
     lacking = [name for name in dict.fromkeys([*SUMMARY_OUTPUTS, *FIGURE_OUTPUTS]) if name not in outputs]
     lacking += missing_variables(variables, FIGURE_PARAMETERS)
-    contact = not lacking
-    if lacking and form == "scenario":
-        print(f"note: the FMUs lack {', '.join(lacking)}: a generic summary and figure instead of the "
-              "approach-and-touch ones", file=sys.stderr)
+    note = (f"note: the FMUs lack {', '.join(lacking)}: a generic summary and figure instead of the "
+            "approach-and-touch ones") if lacking and form == "scenario" else None
     real_outputs = [f"{instance}.{v.name}" for instance, declared in variables.items()
                     for v in declared.values() if v.causality == "output" and v.type == "Real"]
-    return _Plan(system, columns, columns if columns is not None else real_outputs, contact)
+    return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note)
 
 
 def _run(args, parser, signals, folders) -> int:
@@ -404,6 +403,8 @@ def _write_outputs(args, result, strategy, plan: _Plan, master) -> None:
     print(f"wrote {args.output} ({len(result.values)} rows, {args.start_time} to {args.stop_time} s, "
           f"h = {args.step} s, {mode})")
     values = result.values
+    if plan.note:
+        print(plan.note, file=sys.stderr)
     if plan.contact:
         print(f"  impacts: {values['plant.impacts'][-1]}; final x2 = {values['plant.x2'][-1]:.10g} m, "
               f"Fc = {values['plant.Fc'][-1]:.10g} N, v = {values['plant.v'][-1]:.3g} m/s")
