@@ -360,7 +360,7 @@ def _run(args, parser, signals, folders) -> int:
         except StartValueError as error:
             parser.error(str(error))
         except MasterError as error:
-            if error.result is not None:
+            if args.fmi_logging and error.result is not None:  # the error names the messages worse than OK
                 _print_log(args, error.result.messages)
             told = _write_partial(args, error.result, plan)
             if args.stats_json:
