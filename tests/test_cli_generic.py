@@ -294,3 +294,25 @@ def test_bad_specs_of_the_plain_form(fmus, tmp_path):
         assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr
         assert needle in done.stderr.splitlines()[-1], done.stderr
         assert not (tmp_path / "x.csv").exists()
+
+
+def test_the_approach_and_touch_system_in_the_plain_form_is_the_scenario(tmp_path):
+    """Every kind of spec at once: the scenario's system spelt out with --fmu, --connect, --event, --time-event and
+    --event-hint (v_start written out, as the SSP has it) locates the scenario's events and prints its summary."""
+    from harness.scenario import CONTROLLER_FMU, PLANT_FMU
+
+    plain_stats, scenario_stats = tmp_path / "plain.json", tmp_path / "scenario.json"
+    plain = run_cli("simulate", "--fmu", f"plant={PLANT_FMU}", "--fmu", f"controller={CONTROLLER_FMU}",
+                    "--connect", "plant.Fc", "controller.Fc", "--connect", "controller.Q", "plant.Q",
+                    "--event", "plant.gap", "--event", "plant.impacts", "--event", "plant.Fc:rising@0",
+                    "--time-event", "controller.next_event_time", "--event-hint", "plant.event_time",
+                    "--start-values", "plant.v_start", "3.5404967036280044", "plant.delta", "0.1",
+                    "controller.strategy", "4", "--output", str(tmp_path / "plain.csv"),
+                    "--stats-json", str(plain_stats), "--no-plot", cwd=tmp_path)
+    scenario = run_cli("simulate", "--output", str(tmp_path / "scenario.csv"), "--stats-json", str(scenario_stats),
+                       "--no-plot", cwd=tmp_path)
+    assert plain.returncode == scenario.returncode == 0, plain.stderr
+    assert "  impacts: 1; final x2 = -0.04999999999 m" in plain.stdout  # the approach-and-touch summary
+    events = [json.loads(path.read_text())["events"] for path in (plain_stats, scenario_stats)]
+    assert [(e["kind"], e["indicator"]) for e in events[0]] == [(e["kind"], e["indicator"]) for e in events[1]]
+    np.testing.assert_allclose([e["time"] for e in events[0]], [e["time"] for e in events[1]], atol=1e-9)
