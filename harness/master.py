@@ -234,7 +234,7 @@ def _describe(activity: tuple) -> str:
     return f"the master was in {call}" if name is None else f"instance {name!r} was in {call}"
 
 
-def _settable(variable) -> bool:
+def settable(variable) -> bool:
     """Whether FMI 2.0 lets a master set ``variable`` before or during initialization: a parameter or input,
     or any variable with initial exact or approx, but never a constant or a calculated parameter."""
     if variable.variability == "constant" or variable.causality == "calculatedParameter":
@@ -789,12 +789,12 @@ class Master:
             typed = self._start_values[spec.name] = {}
             for name, value in spec.start_values.items():
                 variable = slave.variable(name)
-                if not _settable(variable):
-                    settable = sorted(v.name for v in slave.variables.values() if _settable(v))
+                if not settable(variable):
+                    names = sorted(v.name for v in slave.variables.values() if settable(v))
                     raise StartValueError(
                         f"start value {spec.name}.{name}: {spec.name}.{name} is {_article(variable.causality)} "
                         f"{variable.causality} ({variable.variability}) and cannot be set; settable variables of "
-                        f"{spec.name!r}: {', '.join(settable)}")
+                        f"{spec.name!r}: {', '.join(names)}")
                 kind = variable.type
                 converted = _typed_start_value(kind, value)
                 if converted is None:

@@ -9,7 +9,7 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
-from harness.master import Connection, EventIndicator, Instance, System
+from harness.master import Connection, EventIndicator, Instance, System, settable
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 EVENT_SYNTAX = "INSTANCE.VAR[:rising|falling][@LEVEL]"
@@ -105,14 +105,6 @@ def model_variables(system: System) -> dict[str, dict]:
             raise SpecError(f"instance {instance.name!r}: {str(path)!r} is not a readable FMU: {error}") from None
         found[instance.name] = {v.name: v for v in description.modelVariables}
     return found
-
-
-def settable(variable) -> bool:
-    """Whether a start value may be set: a parameter or input, or a variable with initial exact/approx; never a
-    constant."""
-    if variable.variability == "constant":
-        return False
-    return variable.causality in ("parameter", "input") or variable.initial in ("exact", "approx")
 
 
 def _describe(variable) -> str:

@@ -134,7 +134,7 @@ def test_every_fmi_type_is_set_connected_recorded_and_written(c_fmus, tmp_path):
     system = System([Instance("first", c_fmus["AllTypes"], starts), Instance("second", c_fmus["AllTypes"])],
                     connections=[Connection(f"first.{out}", f"second.{inp}") for out, inp in pairs])
     values = Master(system, step=0.1).simulate(0.0, 0.3).values
-    assert values.dtype["first.s_out"] == object and values.dtype["first.b_out"] == np.bool_
+    assert values.dtype["first.s_out"].kind == "O" and values.dtype["first.b_out"].kind == "b"
     last = values[-1]
     assert (last["first.r_out"], last["first.i_out"], last["first.e_out"], last["first.b_out"],
             last["first.s_out"]) == (2.5, 7, 2, True, 'a "quoted", text')
