@@ -23,6 +23,10 @@ def fmu_folder(built_fmus):
 
 @pytest.mark.parametrize("check", list(exitcheck.DEFAULT_RUNS))
 def test_every_run_exits_with_status_0_after_its_work(fmu_folder, check):
+    if check == "ecos-native":
+        from test_interop import require_ecos
+
+        require_ecos()
     (count,) = exitcheck.run_checks(fmu_folder, RUNS, (check,))
     if count.skipped:
         pytest.skip(count.skipped)

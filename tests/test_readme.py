@@ -164,6 +164,10 @@ def test_readme_block(block: Block, clone: Path):
         return  # checked with the block it belongs to
     assert block.language in (*SHELL, "python"), (
         f"{block.name}: a {block.language!r} block needs a readme-test marker (see tests/test_readme.py)")
+    if "ecos" in block.text:  # ecos needs a system library: skipped with what to install, a failure in CI
+        from test_interop import require_ecos
+
+        require_ecos()
     done, expected = run_block(block, clone)
     # every block exits cleanly: a crash at exit (PythonFMU's, README Known limits) is a failure
     assert done.returncode == 0, (

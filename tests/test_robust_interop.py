@@ -124,6 +124,8 @@ def force_change_delays(trace, plant, planned):
 @pytest.mark.parametrize("host", [
     "fmpy-ssp", pytest.param("libcosim", marks=needs_libcosimpy), "ecos-ssp"])
 def test_the_fixed_step_set_touches_once_at_a_step_of_1ms(host, robust_values, tmp_path, capsys):
+    if host == "ecos-ssp":
+        interop.require_ecos()
     plant, controller, planned = robust_values
     trace = run_host(host, tmp_path / f"{host}.npy", ROBUST_SET)
     delays = force_change_delays(trace, plant, planned)
