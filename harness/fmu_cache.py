@@ -38,6 +38,7 @@ leaves it behind; the next process that creates one removes such folders of ende
 from __future__ import annotations
 
 import atexit
+import ctypes
 import hashlib
 import os
 import shutil
@@ -235,6 +236,7 @@ class _Registry:
                               modelIdentifier=fmu.model_identifier, instanceName=name)
             slave.instantiate(loggingOn=True, callbacks=relay.callbacks)
             _drop_repeated_path(str(fmu.folder / "resources"))
+            compensate_pythonfmu_dict_release(fmu.folder / "resources")
             self.counters.instantiations += 1
         return PooledInstance(fmu, name, slave, relay, uses=1)
 
@@ -385,6 +387,22 @@ def _drop_foreign_modules(fmu: LoadedFmu) -> None:
             origin = getattr(sys.modules[name], "__file__", None) or ""
             if not origin.startswith(own):
                 del sys.modules[name]
+
+
+def compensate_pythonfmu_dict_release(resources: Path) -> None:
+    """Give back the reference PythonFMU 0.7.0 takes from its slave module's ``__dict__`` at every
+    fmi2Instantiate (its ``findClass`` ``Py_DECREF``s the borrowed dict; README, Known limits).
+
+    Uncompensated, the dict's count falls below its referrers, one per instantiation, until the dict is
+    freed while still in use and the garbage collector crashes on it later (seen: segfaults inside
+    collections in test sessions, in different places depending on the order of the tests).  A binary
+    without that bug keeps one dict alive a little longer, which is harmless."""
+    marker = Path(resources) / "slavemodule.txt"
+    if not marker.is_file():
+        return  # not a PythonFMU FMU
+    module = sys.modules.get(marker.read_text().strip())
+    if module is not None:
+        ctypes.pythonapi.Py_IncRef(ctypes.py_object(vars(module)))
 
 
 def _drop_repeated_path(entry: str) -> None:

@@ -8,6 +8,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from harness.fmi_log import FmiLog
+from harness.fmu_cache import compensate_pythonfmu_dict_release
 from harness.master import release
 
 
@@ -22,6 +23,7 @@ class SlaveRunner:
                                modelIdentifier=self.description.coSimulation.modelIdentifier,
                                instanceName=instance_name)
         self.slave.instantiate(loggingOn=True, callbacks=self.log.callbacks)
+        compensate_pythonfmu_dict_release(Path(self.unzipped) / "resources")
         self.slave.setupExperiment(startTime=start_time)
         self.slave.enterInitializationMode()
         for name, value in (start_values or {}).items():
