@@ -30,3 +30,29 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
     """Every model of build_fmu.MODELS built from the current sources (not dist/)."""
     dest = tmp_path_factory.mktemp("fmus")
     return {model.name: build_fmu.build(model, dest) for model in build_fmu.MODELS}
+
+
+_exit_status = 0
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """After the report: end the test process without Python's finalization.
+
+    The narrowest work-around left for PythonFMU 0.7.0's exit defects (README, Known limits): the CLI, plain
+    scripts and worker processes exit cleanly through finalization (``python -m harness exitcheck``, and
+    ``tests/test_exit.py`` runs them), but this process loads dozens of FMU contents and hundreds of instances,
+    and one full run of the suite, every test passed, still died with SIGSEGV in finalization (exit 139)."""
+    import os
+
+    from harness import fmu_cache
+
+    fmu_cache.remove_folders()  # what atexit would have done
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(_exit_status)
