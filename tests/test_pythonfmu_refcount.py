@@ -10,11 +10,21 @@ import sys
 from harness.master import Instance, Master, System
 
 
-def test_instantiating_a_pythonfmu_fmu_leaves_its_module_dict_counted_right(built_fmus):
-    # distinct instance names: every one is a new fmi2Instantiate, not a reset of a pooled instance
-    for i in range(4):
-        Master(System([Instance(f"controller{i}", built_fmus["BangBangController"])]), step=0.1).simulate(0.0, 0.2)
+def _deficit(module_dict) -> int:
+    """How far the dict's reference count is below the references the collector can see (0 when right;
+    sys.getrefcount counts its own argument)."""
     gc.collect()
+    return len(gc.get_referrers(module_dict)) - (sys.getrefcount(module_dict) - 1)
+
+
+def test_instantiating_a_pythonfmu_fmu_leaves_its_module_dict_counted_right(built_fmus):
+    def run(name):
+        Master(System([Instance(name, built_fmus["BangBangController"])]), step=0.1).simulate(0.0, 0.2)
+
+    run("warm-up")  # loads this content and imports its module
     module_dict = vars(sys.modules["BangBangController"])
-    # sys.getrefcount counts its own argument; every other reference is a referrer the collector knows
-    assert sys.getrefcount(module_dict) - 1 >= len(gc.get_referrers(module_dict))
+    before = _deficit(module_dict)  # other hosts in this process (FMPy, libcosim) may have taken some already
+    for i in range(4):  # distinct instance names: each is a new fmi2Instantiate, not a reset of a pooled one
+        run(f"controller{i}")
+    assert vars(sys.modules["BangBangController"]) is module_dict
+    assert _deficit(module_dict) <= before
