@@ -398,9 +398,14 @@ def compensate_pythonfmu_dict_release(resources: Path) -> None:
     collections in test sessions, in different places depending on the order of the tests).  A binary
     without that bug keeps one dict alive a little longer, which is harmless."""
     marker = Path(resources) / "slavemodule.txt"
-    if not marker.is_file():
-        return  # not a PythonFMU FMU
-    module = sys.modules.get(marker.read_text().strip())
+    if marker.is_file():  # else not a PythonFMU FMU
+        give_back_module_dict_reference(marker.read_text().strip())
+
+
+def give_back_module_dict_reference(module_name: str) -> None:
+    """One reference to the ``__dict__`` of the module ``module_name`` (if imported), for one fmi2Instantiate
+    of a PythonFMU FMU whose slave module it is (``compensate_pythonfmu_dict_release``)."""
+    module = sys.modules.get(module_name)
     if module is not None:
         ctypes.pythonapi.Py_IncRef(ctypes.py_object(vars(module)))
 

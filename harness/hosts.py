@@ -74,12 +74,25 @@ def _free_fmu_keeping_its_library(component) -> None:
     shutil.rmtree(component.unzipdir, ignore_errors=True)
 
 
+def _give_back_pythonfmu_references() -> None:
+    """Each host above instantiates both PythonFMU FMUs once per run, in this process: give back the reference
+    PythonFMU 0.7.0 takes from each slave module's ``__dict__`` (``harness.fmu_cache``;
+    unbalanced, the garbage collector of a process running these hosts crashed later)."""
+    from harness.fmu_cache import give_back_module_dict_reference
+
+    for fmu in (PLANT_FMU, CONTROLLER_FMU):
+        give_back_module_dict_reference(fmu.stem)  # the slave module is named as the FMU (build_fmu.py)
+
+
 def benchmark_hosts(stop_time: float) -> dict[str, Callable]:
     from harness.bench import Trace
 
     def traced(run):
         def host(step):
-            time, x2, impacts, calls = run(step, stop_time)
+            try:
+                time, x2, impacts, calls = run(step, stop_time)
+            finally:
+                _give_back_pythonfmu_references()
             return Trace(np.asarray(time), np.asarray(x2), np.asarray(impacts), calls)
 
         return host
