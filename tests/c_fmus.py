@@ -3,6 +3,7 @@ FMI 2 headers that FMPy ships: FMUs that are not PythonFMU ones, for the master'
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 import sysconfig
@@ -118,3 +119,17 @@ def build(name: str, dest: Path, can_roll_back: bool = True) -> Path:
         archive.write(folder / "modelDescription.xml", "modelDescription.xml")
         archive.write(library, f"binaries/{platform_folder()}/{name}.so")
     return fmu
+
+
+BALL_G, BALL_E, BALL_H0 = 9.81, 0.7, 1.0  # BouncingBall's start values (g, e, h)
+
+
+def bounce_times(stop: float) -> list[float]:
+    """The ball's impacts, in closed form: the first after sqrt(2 h0 / g), then 2 v_n / g apart, v shrinking by
+    e each time."""
+    t, v, times = math.sqrt(2 * BALL_H0 / BALL_G), math.sqrt(2 * BALL_G * BALL_H0), []
+    while t < stop:
+        times.append(t)
+        v *= BALL_E
+        t += 2 * v / BALL_G
+    return times

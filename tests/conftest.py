@@ -32,6 +32,25 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
     return {model.name: build_fmu.build(model, dest) for model in build_fmu.MODELS}
 
 
+@pytest.fixture(scope="session")
+def c_fmus(tmp_path_factory) -> dict[str, Path]:
+    """The C test FMUs of tests/cfmus/ (tests/c_fmus.py), built with the system compiler; skipped without one,
+    a failure in CI."""
+    import os
+
+    from c_fmus import MODELS, build, compiler
+
+    if compiler() is None:
+        reason = "no C compiler: install gcc to build the C test FMUs"
+        if os.environ.get("CI"):
+            pytest.fail(f"{reason} (CI is set: a missing tool is a failure, not a skip)")
+        pytest.skip(reason)
+    dest = tmp_path_factory.mktemp("c-fmus")
+    fmus = {name: build(name, dest) for name in MODELS}
+    fmus["BouncingBallNoRollback"] = build("BouncingBall", dest, can_roll_back=False)
+    return fmus
+
+
 _exit_status = 0
 
 

@@ -2,42 +2,13 @@
 
 from __future__ import annotations
 
-import math
-import os
-
 import numpy as np
 import pytest
-from c_fmus import MODELS, build, compiler
+from c_fmus import MODELS, bounce_times
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
 from harness.master import Connection, EventIndicator, Instance, Master, System
-
-G, E, H0 = 9.81, 0.7, 1.0
-
-
-@pytest.fixture(scope="module")
-def c_fmus(tmp_path_factory):
-    if compiler() is None:
-        reason = "no C compiler: install gcc to build the C test FMUs"
-        if os.environ.get("CI"):
-            pytest.fail(f"{reason} (CI is set: a missing tool is a failure, not a skip)")
-        pytest.skip(reason)
-    dest = tmp_path_factory.mktemp("c-fmus")
-    fmus = {name: build(name, dest) for name in MODELS}
-    fmus["BouncingBallNoRollback"] = build("BouncingBall", dest, can_roll_back=False)
-    return fmus
-
-
-def bounce_times(stop: float) -> list[float]:
-    """The ball's impacts, in closed form: the first after sqrt(2 h0 / g), then 2 v_n / g apart."""
-    t, v = math.sqrt(2 * H0 / G), math.sqrt(2 * G * H0)
-    times = []
-    while t < stop:
-        times.append(t)
-        v *= E
-        t += 2 * v / G
-    return times
 
 
 @pytest.mark.parametrize("name", [*MODELS, "BouncingBallNoRollback"])

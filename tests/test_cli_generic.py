@@ -14,10 +14,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from c_fmus import build, compiler
+from c_fmus import BALL_E as E
+from c_fmus import BALL_G as G
+from c_fmus import BALL_H0 as H0
+from c_fmus import bounce_times
 
 ROOT = Path(__file__).resolve().parent.parent
-G, E, H0 = 9.81, 0.7, 1.0
 
 
 def run_cli(*args, cwd):
@@ -25,29 +27,13 @@ def run_cli(*args, cwd):
     return subprocess.run([sys.executable, "-m", "harness", *args], cwd=cwd, capture_output=True, text=True, env=env)
 
 
+@pytest.fixture
+def fmus(c_fmus):
+    return c_fmus
+
+
 def read(path: Path) -> np.ndarray:
     return np.genfromtxt(path, delimiter=",", names=True, deletechars="")
-
-
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    if compiler() is None:
-        reason = "no C compiler: install gcc to build the C test FMUs"
-        if os.environ.get("CI"):
-            pytest.fail(f"{reason} (CI is set: a missing tool is a failure, not a skip)")
-        pytest.skip(reason)
-    dest = tmp_path_factory.mktemp("c-fmus")
-    return {name: build(name, dest) for name in ("Ramp", "Gain", "BouncingBall")}
-
-
-def bounce_times(stop: float) -> list[float]:
-    """Closed form: the first impact after sqrt(2 h0 / g), then 2 v_n / g apart, v shrinking by e each time."""
-    t, v, times = math.sqrt(2 * H0 / G), math.sqrt(2 * G * H0), []
-    while t < stop:
-        times.append(t)
-        v *= E
-        t += 2 * v / G
-    return times
 
 
 def test_a_chain_ramp_gain_gain_from_the_plain_form(fmus, tmp_path):
