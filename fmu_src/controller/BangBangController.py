@@ -67,6 +67,7 @@ class BangBangController(Fmi2Slave):
                                         getter=lambda name=name: self._calculated(name)))
         self._schedule = None
         self._latched_contact = None
+        self._last_output = (None, None)  # ((t_contact, time), ControlOutput): the outputs are read one by one
         self._time = 0.0
         for name in ("Q", "next_event_time", "t_contact"):
             self.register_variable(Real(name, causality=Fmi2Causality.output, initial=Fmi2Initial.calculated,
@@ -98,7 +99,12 @@ class BangBangController(Fmi2Slave):
         t_contact = self._contact_time()
         if name == "t_contact":
             return -1.0 if t_contact is None else t_contact
-        return getattr(control_output(self._schedule, t_contact, self._time), name)
+        key, output = self._last_output
+        if key != (t_contact, self._time):
+            key = (t_contact, self._time)
+            output = control_output(self._schedule, t_contact, self._time)
+            self._last_output = key, output
+        return getattr(output, name)
 
     # --- FMI ----------------------------------------------------------------------------------------------
 

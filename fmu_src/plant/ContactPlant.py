@@ -60,6 +60,7 @@ class ContactPlant(Fmi2Slave):
         self.Q = 0.0
         self.register_variable(Real("Q", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
         self._state = None  # set by exit_initialization_mode
+        self._params = None  # the parameters, fixed from exit_initialization_mode on
         self._time = 0.0
         self._event_time = -math.inf
         for name in ("x1", "x2", "v", "gap", "Fc", "Fc_min", "event_time"):
@@ -76,9 +77,9 @@ class ContactPlant(Fmi2Slave):
         return PlantParameters(self.m, self.k, self.c, self.delta, self.force_tolerance)
 
     def _output(self, name):
-        state = self._state
-        params = self._parameters()
+        state, params = self._state, self._params
         if state is None:  # initialization mode: what the current start values give
+            params = self._parameters()
             try:
                 state = initial_state(self.x1_start, self.x2_start, self.v_start, self.Q, params)
             except (ValueError, ZeroDivisionError):
@@ -97,7 +98,7 @@ class ContactPlant(Fmi2Slave):
         self._time = start_time
 
     def exit_initialization_mode(self):
-        params = self._parameters()
+        params = self._params = self._parameters()
         errors = parameter_errors(params)
         if not errors and not math.isfinite(self.Q):
             errors.append(f"input Q = {self.Q!r} is not finite; allowed: any finite force in N")
@@ -120,7 +121,7 @@ class ContactPlant(Fmi2Slave):
             self.log(f"{self.instance_name}: communication step {step_size!r} at t = {current_time}; "
                      "allowed: a finite step >= 0", Fmi2Status.error)
             return False
-        params = self._parameters()
+        params = self._params
         errors = step_errors(params, step_size)
         if errors:
             self.log(f"{self.instance_name}: step from t = {current_time}: {'; '.join(errors)}", Fmi2Status.error)
