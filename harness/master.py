@@ -41,6 +41,7 @@ from fmpy.fmi2 import (
     fmi2Discard,
     fmi2Error,
     fmi2False,
+    fmi2FMUstate,
     fmi2Integer,
     fmi2Pending,
     fmi2Real,
@@ -223,7 +224,11 @@ _EXCHANGE = (None, "the exchange of outputs to inputs (fmi2Get/fmi2Set)")
 _SAVE = (None, "fmi2GetFMUstate")
 _RESTORE = (None, "fmi2SetFMUstate")
 _FREE = (None, "fmi2FreeFMUstate")
-_RECORD = (None, "reading the outputs to record them (fmi2Get)")
+
+
+def time_epsilon(t: float) -> float:
+    """What two instants may differ by and still be one (8 ulps of 1 or of ``t``)."""
+    return 8 * 2.220446049250313e-16 * (t if t > 1.0 else -t if t < -1.0 else 1.0)
 
 
 def _describe(activity: tuple) -> str:
@@ -313,18 +318,17 @@ class _Slave:
         if profile:
             for name in self.FMI_CALLS:
                 setattr(self.slave, name, self._timed(getattr(self.slave, name)))
-        batches: dict[str, list[int]] = {}
-        for position, v in enumerate(self.outputs):
-            batches.setdefault(v.type, []).append(position)
-        unsupported = sorted(set(batches) - set(self._GET))
+        unsupported = sorted({v.type for v in self.outputs} - set(self._GET))
         if unsupported:
             self.close()
             raise MasterError(f"{self.name}: outputs of type {', '.join(unsupported)} are not supported")
-        self._output_batches = [
-            (self._batch_reader(kind, [self.outputs[i].valueReference for i in positions]), positions)
-            for kind, positions in batches.items()
-        ]
-        self._do_step = self._make_do_step()
+        # What the master reads once after every exchange: the outputs (recorded), then any other variable it
+        # watches (an indicator that is a local, ...).  ``values`` is filled in place by ``read_values``.
+        self.observed = list(self.outputs)
+        self.values: list = []
+        self.read_values = self._make_values_reader()
+        self.do_step = self._make_do_step()
+        self.save_state, self.restore_state, self.free_state = self._make_state_calls()
 
     def asks_to_terminate(self) -> bool:
         """After fmi2Discard: whether the FMU wants the simulation to end (fmi2GetBooleanStatus(fmi2Terminated);
@@ -437,11 +441,14 @@ class _Slave:
             if v.type == "String":  # FMPy encodes it
                 return lambda value: put(refs, [str(value)])
             return lambda value: put(refs, [cast(value)])
-        call, ref, slot = self._direct(function), (fmi2ValueReference * 1)(v.valueReference), (ctype * 1)()
+        call, component = self.slave._functions[function], self.slave.component
+        ref, slot = (fmi2ValueReference * 1)(v.valueReference), (ctype * 1)()
 
         def write(value):
             slot[0] = cast(value)
-            call(ref, 1, slot)
+            status = call(component, ref, 1, slot)
+            if status > fmi2Warning:
+                raise FMICallException(function=function, status=status)
 
         return write
 
@@ -461,24 +468,98 @@ class _Slave:
             return lambda: [(text or b"").decode("utf-8") for text in read()]
         return read
 
-    def output_row(self) -> list:
-        """Every output's value, in the order of ``self.outputs``."""
-        row = [None] * len(self.outputs)
-        for read, positions in self._output_batches:
-            for position, value in zip(positions, read()):
-                row[position] = value
-        return row
+    def observe(self, name: str) -> int:
+        """The position of variable ``name`` in ``values``, added to what ``read_values`` reads if it is not
+        an output."""
+        for position, v in enumerate(self.observed):
+            if v.name == name:
+                return position
+        self.observed.append(self.variable(name))
+        self.read_values = self._make_values_reader()
+        return len(self.observed) - 1
 
-    def do_step(self, t: float, h: float) -> None:
-        self.do_step_calls += 1
-        self._do_step(t, h)
+    def _make_values_reader(self):
+        """A call that reads every observed variable, one FMI call per type, into ``values`` (in place: the
+        master binds the list once) and returns it."""
+        positions_of: dict[str, list[int]] = {}
+        for position, v in enumerate(self.observed):
+            positions_of.setdefault(v.type, []).append(position)
+        values = self.values
+        values[:] = [None] * len(self.observed)
+        if self.profile:
+            batches = [(self._batch_reader(kind, [self.observed[i].valueReference for i in positions]), positions)
+                       for kind, positions in positions_of.items()]
+
+            def read_profiled():
+                for read, positions in batches:
+                    for position, value in zip(positions, read()):
+                        values[position] = value
+                return values
+
+            return read_profiled
+        # The stepping loop's hottest path: one frame per instance, the library's functions called directly.
+        component, direct = self.slave.component, []
+        for kind, positions in positions_of.items():
+            function, ctype = self._GET[kind]
+            n = len(positions)
+            contiguous = positions == list(range(positions[0], positions[0] + n)) and kind != "String"
+            direct.append((self.slave._functions[function], (fmi2ValueReference * n)(
+                *[self.observed[i].valueReference for i in positions]), n, (ctype * n)(), function,
+                slice(positions[0], positions[0] + n) if contiguous else positions, kind == "String"))
+
+        def read_values():
+            for call, references, n, array, function, where, is_text in direct:
+                status = call(component, references, n, array)
+                if status > fmi2Warning:
+                    raise FMICallException(function=function, status=status)
+                if where.__class__ is slice:
+                    values[where] = array
+                else:  # the FMU owns a text only until its next call: copied at once
+                    for position, value in zip(where, array):
+                        values[position] = (value or b"").decode("utf-8") if is_text else value
+            return values
+
+        return read_values
+
+    def _make_state_calls(self):
+        """fmi2GetFMUstate (returns the state), fmi2SetFMUstate and fmi2FreeFMUstate as direct calls."""
+        if self.profile or not self.can_roll_back:
+            return self.slave.getFMUstate, self.slave.setFMUstate, self.slave.freeFMUstate
+        functions, component, byref = self.slave._functions, self.slave.component, ctypes.byref
+        get, free = functions["fmi2GetFMUstate"], functions["fmi2FreeFMUstate"]
+
+        def save():
+            state = fmi2FMUstate()
+            status = get(component, byref(state))
+            if status > fmi2Warning:
+                raise FMICallException(function="fmi2GetFMUstate", status=status)
+            return state
+
+        def release(state):
+            status = free(component, byref(state))
+            if status > fmi2Warning:
+                raise FMICallException(function="fmi2FreeFMUstate", status=status)
+
+        return save, self._direct("fmi2SetFMUstate"), release
 
     def _make_do_step(self):
+        """doStep(t, h), counted."""
         if self.profile:
-            return lambda t, h: self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h,
-                                                  noSetFMUStatePriorToCurrentPoint=False)
-        call = self._direct("fmi2DoStep")
-        return lambda t, h: call(t, h, fmi2False)
+            def do_step_profiled(t, h):
+                self.do_step_calls += 1
+                self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h,
+                                  noSetFMUStatePriorToCurrentPoint=False)
+
+            return do_step_profiled
+        call, component = self.slave._functions["fmi2DoStep"], self.slave.component
+
+        def do_step(t, h):
+            self.do_step_calls += 1
+            status = call(component, t, h, fmi2False)
+            if status > fmi2Warning:
+                raise FMICallException(function="fmi2DoStep", status=status)
+
+        return do_step
 
 
 class Master:
@@ -638,8 +719,6 @@ class Master:
         self.indicators = [(self._ref(i.variable, "output"), i) for i in self.system.indicators]
         self.time_sources = [self._ref(name, "output") for name in self.system.time_events]
         self.exchange_order = self._feedthrough_order()
-        self._transfers = [(source.reader(output), target.writer(variable))
-                           for (source, output), (target, variable) in self.exchange_order]
         for what, refs, allowed in (("an event indicator", [ref for ref, _ in self.indicators],
                                      ("Real", "Integer", "Enumeration", "Boolean")),
                                     ("a time-event source", self.time_sources, ("Real",)),
@@ -650,15 +729,19 @@ class Master:
                 if kind not in allowed:
                     raise MasterError(f"{slave.name}.{variable} is a {kind} and cannot be {what}; allowed: "
                                       f"{', '.join(allowed)}")
+        # Every value the loop needs is read once per exchange (``_Slave.read_values``) and taken from there.
         self._indicator_reads = [
-            (indicator.variable, slave.reader(variable), indicator.level, indicator.direction,
+            (indicator.variable, slave.values, slave.observe(variable), indicator.level, indicator.direction,
              slave.variable(variable).type == "Real")
             for (slave, variable), indicator in self.indicators
         ]
-        self._time_reads = [(f"{slave.name}.{variable}", slave.reader(variable))
+        self._time_reads = [(f"{slave.name}.{variable}", slave.values, slave.observe(variable))
                             for slave, variable in self.time_sources]
-        self._hint_reads = [slave.reader(variable) for slave, variable in
+        self._hint_reads = [(slave.values, slave.observe(variable)) for slave, variable in
                             (self._ref(name, "output") for name in self.system.event_hints)]
+        self._exchange_plan = self._plan_exchange()
+        self._slave_list = list(self.slaves.values())
+        self._row_parts = [(slave.name, slave.values, len(slave.outputs)) for slave in self._slave_list]
         self.roll_back = not self.fixed_step and bool(self.indicators)
         if self.roll_back:
             blind = [s.name for s in self.slaves.values() if not s.can_roll_back]
@@ -682,8 +765,9 @@ class Master:
             raise MasterError(f"{qualified!r} is a {found.causality}; an output is needed here")
         return slave, variable
 
-    def _feedthrough_order(self) -> list[tuple]:
-        """Connections sorted so that an instance's feedthrough inputs are set before its outputs are read."""
+    def _instance_order(self) -> list[str]:
+        """The instances, each after those whose outputs feed its feedthrough inputs (an ``MasterError``
+        names an algebraic loop)."""
         depends_on = {name: set() for name in self.slaves}
         for (source, _), (target, variable) in self.connections:
             if variable in target.feedthrough_inputs and source is not target:
@@ -703,8 +787,24 @@ class Master:
 
         for name in self.slaves:
             visit(name, [])
-        rank = {name: i for i, name in enumerate(order)}
+        return order
+
+    def _feedthrough_order(self) -> list[tuple]:
+        """Connections sorted so that an instance's feedthrough inputs are set before its outputs are read."""
+        rank = {name: i for i, name in enumerate(self._instance_order())}
         return sorted(self.connections, key=lambda c: rank[c[0][0].name])
+
+    def _plan_exchange(self) -> list[tuple]:
+        """The exchange as ``(instance, [(position in its values, write, "target.input"), ...])``, in the order
+        of ``_instance_order``: an instance's values are read once its feedthrough inputs are set, and passed
+        on from there."""
+        plan = []
+        for name in self._instance_order():
+            source = self.slaves[name]
+            transfers = [(source.observe(output), target.writer(variable), f"{target.name}.{variable}")
+                         for (slave, output), (target, variable) in self.exchange_order if slave is source]
+            plan.append((source, transfers))
+        return plan
 
     def _initialize(self, t0: float, stop: float) -> None:
         for slave in self.slaves.values():
@@ -821,7 +921,8 @@ class Master:
         indicator_values = self._indicator_values()
         self._record(t)
         step_limit = 2 * self.max_steps + 1000  # grid steps plus the steps cut at events
-        while t < stop - 1e-12 * max(1.0, abs(stop)):
+        end = stop - 1e-12 * max(1.0, abs(stop))
+        while t < end:
             if self._stop_reason is not None:
                 self._check_stop(t)
             if self.stats.steps > step_limit:
@@ -859,7 +960,7 @@ class Master:
                 self._record(target, held={_split(name)[0] for name in firing})
             t = target
             self.stats.steps += 1
-            if t >= grid_next - self._time_epsilon(grid_next):
+            if t >= grid_next - time_epsilon(grid_next):
                 n += 1
                 t = grid_next
             indicator_values = new_values
@@ -873,35 +974,34 @@ class Master:
         a side of its own: a gap clamped at zero in contact.)"""
         name, direction = crossing
         index = next(i for i, read in enumerate(self._indicator_reads) if read[0] == name)
-        if self._indicator_reads[index][4] and direction * values[index] < 0:
+        if self._indicator_reads[index][5] and direction * values[index] < 0:
             values[index] = direction * 5e-324
 
     def _next_time_events(self, t: float, grid_next: float) -> tuple[float, list[str]]:
         """The end of the next step (the grid point, or an earlier announced time event) and the time-event
         sources that fire there."""
-        after = t + self._time_epsilon(t)
-        upcoming = [(when, name) for name, read in self._time_reads if (when := read()) > after]
-        target = grid_next
-        if upcoming:
-            earliest = min(when for when, _ in upcoming)
-            if earliest < grid_next - self._time_epsilon(grid_next):
-                target = earliest
-        firing = [name for when, name in upcoming if abs(when - target) <= self._time_epsilon(target)]
-        return target, firing
-
-    @staticmethod
-    def _time_epsilon(t: float) -> float:
-        return 8 * 2.220446049250313e-16 * max(1.0, abs(t))
+        after = t + time_epsilon(t)
+        earliest = math.inf
+        for _, values, position in self._time_reads:
+            when = values[position]
+            if after < when < earliest:
+                earliest = when
+        target = earliest if earliest < grid_next - time_epsilon(grid_next) else grid_next
+        slack = time_epsilon(target)
+        if earliest - target > slack:
+            return target, []
+        return target, [name for name, values, position in self._time_reads
+                        if values[position] > after and abs(values[position] - target) <= slack]
 
     def _locate(self, t, size, saved, values_at_start, crossing):
         """Roll back and shrink the step onto the earliest crossing; leaves every instance at the event."""
         self.stats.rollbacks += 1
         first_name, _ = crossing
         index = next(i for i, read in enumerate(self._indicator_reads) if read[0] == first_name)
-        _, read, level, _, is_real = self._indicator_reads[index]
+        _, values, position, level, _, is_real = self._indicator_reads[index]
 
         def tracked_value():
-            return read() - level if is_real else None
+            return values[position] - level if is_real else None
 
         def event_at(trial):
             self._restore_states(saved)
@@ -912,7 +1012,7 @@ class Master:
             return found is not None, tracked_value()
 
         start_value = values_at_start[index] if is_real else None
-        hints = [when - t for read in self._hint_reads if 0.0 < (when := read()) - t <= size]
+        hints = [when - t for values, position in self._hint_reads if 0.0 < (when := values[position]) - t <= size]
         lo, hi, _ = events.locate(event_at, 0.0, start_value, size, tracked_value(), self.tolerance,
                                   guess=min(hints, default=None))
         # The left limit (the state at lo), recorded with the event's time; then the very step that was seen
@@ -975,52 +1075,53 @@ class Master:
 
     def _exchange(self) -> None:
         self._enter(_EXCHANGE)
-        for read, write in self._transfers:
-            write(read())
+        for source, transfers in self._exchange_plan:
+            values = source.read_values()
+            for position, write, _ in transfers:
+                write(values[position])
         self._activity = None
 
     def _indicator_values(self) -> list[float]:
         """Every indicator's value minus its level, after the exchange (outputs consistent with inputs)."""
-        return [read() - level for _, read, level, _, _ in self._indicator_reads]
+        return [values[position] - level for _, values, position, level, _, _ in self._indicator_reads]
 
     def _first_crossing(self, before: list, after: list):
-        for (name, _, _, direction, is_real), old, new in zip(self._indicator_reads, before, after):
-            crossed = events.crossed(old, new, direction, is_real)
-            if crossed:
-                return name, crossed
+        for (name, _, _, _, direction, is_real), old, new in zip(self._indicator_reads, before, after):
+            if old != new:
+                crossed = events.crossed(old, new, direction, is_real)
+                if crossed:
+                    return name, crossed
         return None
 
     def _save_states(self) -> list:
         self._enter(_SAVE)
-        saved = [slave.slave.getFMUstate() for slave in self.slaves.values()]
+        saved = [slave.save_state() for slave in self._slave_list]
         self._activity = None
         return saved
 
     def _restore_states(self, saved: list) -> None:
         self._enter(_RESTORE)
-        for slave, state in zip(self.slaves.values(), saved):
-            slave.slave.setFMUstate(state)
+        for slave, state in zip(self._slave_list, saved):
+            slave.restore_state(state)
         self._activity = None
 
     def _free_states(self, saved: list) -> None:
         self._enter(_FREE)
-        for slave, state in zip(self.slaves.values(), saved):
-            slave.slave.freeFMUstate(state)
+        for slave, state in zip(self._slave_list, saved):
+            slave.free_state(state)
         self._activity = None
 
     def _record(self, t: float, held: set[str] = frozenset()) -> None:
         """Append a row; the outputs of the instances in ``held`` are those of the previous row (at their time
         event an FMU's outputs jump, and the left limit is what it held over the step)."""
-        self._enter(_RECORD)
         row = [t]
         previous = self.rows[-1] if held and self.rows else None
-        for slave in self.slaves.values():
-            if previous is not None and slave.name in held:
+        for name, values, count in self._row_parts:
+            if previous is not None and name in held:
                 start = len(row)
-                row.extend(previous[start:start + len(slave.outputs)])
+                row.extend(previous[start:start + count])
             else:
-                row.extend(slave.output_row())
-        self._activity = None
+                row.extend(values[:count])
         self.rows.append(tuple(row))
 
     def _result(self, complete: bool, error: str | None = None) -> SimulationResult:

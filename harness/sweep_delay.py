@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import bisect
 
-from harness.master import Master
+from harness.master import Master, time_epsilon
 
 
 class _DelayLine:
@@ -65,27 +65,29 @@ class DelayedInputMaster(Master):
     def _load(self) -> None:
         super()._load()
         self._lines = []
-        self._delayed_transfers = []
-        for (source, output), (target, variable) in self.exchange_order:
-            read, write = source.reader(output), target.writer(variable)
-            delay = self.delays.get(f"{target.name}.{variable}", 0.0)
-            line = _DelayLine(f"{target.name}.{variable}", delay, read) if delay else None
-            if line is not None:
-                self._lines.append(line)
-            self._delayed_transfers.append((read, write, line))
+        plan = []
+        for source, transfers in self._exchange_plan:
+            values = source.values
+            delayed = []
+            for position, write, target in transfers:
+                delay = self.delays.get(target, 0.0)
+                if delay:
+                    line = _DelayLine(target, delay, lambda values=values, position=position: values[position])
+                    self._lines.append(line)
+                    write = self._delayed_writer(line, write)
+                delayed.append((position, write, target))
+            plan.append((source, delayed))
+        self._exchange_plan = plan
+
+    def _delayed_writer(self, line: _DelayLine, write):
+        def write_delayed(_value):
+            write(line.value_at(self._now - line.delay, time_epsilon(self._now)))
+
+        return write_delayed
 
     def _step_all(self, t: float, h: float) -> None:
         super()._step_all(t, h)
         self._now = t + h
-
-    def _exchange(self) -> None:
-        if not self.delays:
-            return super()._exchange()
-        for read, write, line in self._delayed_transfers:
-            if line is None:
-                write(read())
-            else:
-                write(line.value_at(self._now - line.delay, self._time_epsilon(self._now)))
 
     def _record(self, t: float, held: set[str] = frozenset()) -> None:
         super()._record(t, held)
@@ -97,7 +99,7 @@ class DelayedInputMaster(Master):
     def _next_time_events(self, t: float, grid_next: float):
         target, firing = super()._next_time_events(t, grid_next)
         self._delay_event = None
-        after = t + self._time_epsilon(t)
+        after = t + time_epsilon(t)
         for line in self._lines:
             index = bisect.bisect_right(line.change_times, after - line.delay)
             while index < len(line.change_times) and line.change_times[index] + line.delay <= after:
@@ -105,9 +107,9 @@ class DelayedInputMaster(Master):
             if index == len(line.change_times):
                 continue
             when = line.change_times[index] + line.delay
-            if when < target - self._time_epsilon(target):
+            if when < target - time_epsilon(target):
                 target, firing = when, [line.name]
-            elif abs(when - target) <= self._time_epsilon(target):
+            elif abs(when - target) <= time_epsilon(target):
                 firing = [*firing, line.name]
         if any(line.name in firing for line in self._lines):
             self._delay_event = target
