@@ -81,6 +81,51 @@ def test_fixed_step_detects_contact_late_and_strategy_4_bounces(built_fmus):
         assert abs(values["plant.x2"][-1] + 0.05) > 1e-4 or abs(values["plant.v"][-1]) > 1e-3
 
 
+def test_each_exchange_reads_each_fmus_outputs_once(built_fmus, monkeypatch):
+    """One fmi2Get call per FMU and variable type per exchange, and none elsewhere in the stepping loop:
+    connections, indicators, time events, hints and rows all take the values read there."""
+    from harness import fmu_cache
+
+    reads: list[tuple[str, str, str]] = []  # (where, instance, function)
+    where = ["outside the loop"]
+    acquire = fmu_cache.acquire
+
+    def counting_acquire(fmu, name, log):
+        instance = acquire(fmu, name, log)
+        functions = instance.slave._functions
+        for function in ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString"):
+            def counted(*args, call=functions[function], function=function):
+                reads.append((where[0], name, function))
+                return call(*args)
+
+            monkeypatch.setitem(functions, function, counted)
+        return instance
+
+    def tagged(method, tag):
+        def run(self, *args):
+            outer, where[0] = where[0], tag
+            try:
+                return method(self, *args)
+            finally:
+                where[0] = outer
+
+        return run
+
+    monkeypatch.setattr(fmu_cache, "acquire", counting_acquire)
+    monkeypatch.setattr(Master, "_run", tagged(Master._run, "loop"))
+    exchanges = []
+    exchange = tagged(Master._exchange, "exchange")
+    monkeypatch.setattr(Master, "_exchange", lambda self: (exchanges.append(1), exchange(self)))
+    result = cosimulate(built_fmus, 4, step=1e-2)
+    assert result.statistics.rollbacks == 1 and len(exchanges) > result.statistics.steps
+    assert [r for r in reads if r[0] == "loop"] == []
+    per_exchange = {("plant", "fmi2GetReal"), ("plant", "fmi2GetInteger"), ("plant", "fmi2GetBoolean"),
+                    ("controller", "fmi2GetReal"), ("controller", "fmi2GetInteger")}
+    inside = [(instance, function) for tag, instance, function in reads if tag == "exchange"]
+    assert sorted(set(inside)) == sorted(per_exchange)
+    assert len(inside) == len(per_exchange) * len(exchanges)
+
+
 def test_event_location_costs_few_fmu_calls(built_fmus):
     result = cosimulate(built_fmus, 4, step=1e-2)
     calls = result.statistics.do_step_calls
