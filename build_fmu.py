@@ -5,7 +5,7 @@
     python build_fmu.py --dest some/dir  # elsewhere
 
 After the FMUs, ``dist/ApproachAndTouch.ssp`` is written from the two FMUs in the destination folder (the coupled
-system as an SSP 1.0 package, see ``harness/ssp.py``).
+system as an SSP 1.0 package, see ``harness/scenario_ssp.py``).
 
 Each model is one folder of ``fmu_src/``: its PythonFMU slave plus the modules it ships, every one under a name
 unique to that FMU (two FMUs in one process that ship a module of the same name would share it).
@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
 def build_ssp(dest: Path, fmus: dict[str, Path]) -> Path:
     """The coupled system as an SSP 1.0 package, ``SSP_NAME`` beside the FMUs (the 4-step case, and a second
     parameter set designed for fixed-step hosts with a step up to ``SSP_FIXED_STEP``)."""
-    from harness.ssp import approach_and_touch_ssp
+    from harness.scenario_ssp import approach_and_touch_ssp
 
     return approach_and_touch_ssp(dest / SSP_NAME, strategy=4, plant_fmu=fmus["ContactPlant"],
                                   controller_fmu=fmus["BangBangController"], fixed_step=SSP_FIXED_STEP)

@@ -7,7 +7,7 @@ import importlib
 import os
 import sys
 
-from harness.cli_util import VersionAction
+from harness.cosim.cli_util import VersionAction, plain
 
 # Each command's module is imported only when that command runs (``simulate`` needs neither matplotlib nor
 # the reference solutions); the one-line help is for the list of commands.
@@ -22,11 +22,6 @@ COMMANDS = {
     "exitcheck": ("harness.exitcheck", "count clean exits of processes that load the FMUs"),
     "memcheck": ("harness.memcheck", "many runs in one process: memory, memory maps and time per scenario"),
 }
-
-
-def plain(docstring: str | None) -> str | None:
-    """A docstring as --help text: without the reStructuredText ``literal`` quotes."""
-    return docstring.replace("``", "") if docstring else docstring
 
 
 def build_parser(command: str | None = None) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from harness import reference
-from harness.master import Master
-from harness.outputs import save_figure, write_json
+from harness.cosim.master import Master
+from harness.cosim.outputs import save_figure, write_json
 from harness.scenario import approach_and_touch_system
 
 SCENARIO = "fig6"

@@ -29,7 +29,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from harness.master import Master
+from harness.cosim.master import Master
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
 
 OLD_CODE_PATH_IMPORTS = ("harness.bench", "harness.design", "harness.figures", "harness.reference",

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from harness.cli_util import parse_start_values
+from harness.cosim.cli_util import parse_start_values
 from harness.fmu_sources import model_module
 
 bangbang_design = model_module("bangbang_design")

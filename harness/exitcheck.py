@@ -4,7 +4,7 @@ Each check starts fresh processes that load the FMUs, do their work and end on t
 exit statuses (README, Known limits):
 
 * ``fmpy simulate`` of each FMU with the README's commands (100 runs each);
-* a plain Python script that co-simulates both FMUs through ``harness.master`` and returns normally (100);
+* a plain Python script that co-simulates both FMUs through ``harness.cosim.master`` and returns normally (100);
 * worker processes started with the ``spawn`` method, two at a time, each co-simulating the system once and
   sending its result back (50 worker lifetimes);
 * ecos's native command-line program on the SSP, with libpython preloaded as the README says (20).
@@ -34,7 +34,7 @@ DEFAULT_RUNS = {"fmpy-plant": 100, "fmpy-controller": 100, "script": 100, "spawn
 TITLES = {
     "fmpy-plant": "fmpy simulate ContactPlant.fmu",
     "fmpy-controller": "fmpy simulate BangBangController.fmu",
-    "script": "plain script, both FMUs through harness.master",
+    "script": "plain script, both FMUs through harness.cosim.master",
     "spawn-workers": "spawn-mode workers, 2 at a time (worker lifetimes)",
     "ecos-native": "native ecos program, SSP (LD_PRELOAD libpython)",
 }
@@ -42,7 +42,7 @@ CONTROLLER_INPUT = '"time","Fc"\n0,0\n0.2,0\n0.2,2\n1.5,2\n'  # the README's fc.
 SCRIPT = """
 import sys
 sys.path.insert(0, {root!r})
-from harness.master import Master
+from harness.cosim.master import Master
 from harness.scenario import approach_and_touch_system
 
 system = approach_and_touch_system(strategy=4, plant_fmu={plant!r}, controller_fmu={controller!r})
@@ -122,7 +122,7 @@ def check_script(count: Count, dist: Path, runs: int, folder: Path) -> None:
 
 
 def _worker(connection, plant: str, controller: str) -> None:
-    from harness.master import Master
+    from harness.cosim.master import Master
     from harness.scenario import approach_and_touch_system
 
     system = approach_and_touch_system(strategy=4, plant_fmu=plant, controller_fmu=controller)

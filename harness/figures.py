@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from harness import reference
+from harness.cosim.master import Master
+from harness.cosim.outputs import write_text
 from harness.design import design_table
-from harness.master import Master
-from harness.outputs import write_text
 from harness.plots import plot_approach_and_touch
 from harness.scenario import approach_and_touch_system
 

@@ -4,7 +4,7 @@
 * FMPy's SSP runner (``fmpy.ssp.simulation.simulate_ssp``) on ``dist/ApproachAndTouch.ssp`` with the file's
   parameter values passed as its ``parameter_set`` (it does not apply the SSD's bindings itself).
 
-FMPy's runner frees its instances through ``harness.master.release`` (which also empties PythonFMU's exit
+FMPy's runner frees its instances through ``harness.cosim.master.release`` (which also empties PythonFMU's exit
 guard, see README, Known limits).  ``tests/test_interop.py`` checks these hosts' outcomes; this module only
 runs them for timing.
 """
@@ -58,7 +58,8 @@ def fmpy_ssp(step: float, stop_time: float):
     import fmpy.ssp.simulation
     from fmpy.ssp.simulation import simulate_ssp
 
-    from harness.ssp import SSP_FILE, fmpy_parameter_set
+    from harness.cosim.ssp import fmpy_parameter_set
+    from harness.scenario_ssp import SSP_FILE
 
     fmpy.ssp.simulation.free_fmu = _free_fmu_keeping_its_library
     raw = simulate_ssp(str(SSP_FILE), stop_time=stop_time, step_size=step,
@@ -68,7 +69,7 @@ def fmpy_ssp(step: float, stop_time: float):
 
 
 def _free_fmu_keeping_its_library(component) -> None:
-    from harness.master import release
+    from harness.cosim.master import release
 
     release(component.fmu)
     shutil.rmtree(component.unzipdir, ignore_errors=True)
@@ -76,9 +77,9 @@ def _free_fmu_keeping_its_library(component) -> None:
 
 def _give_back_pythonfmu_references() -> None:
     """Each host above instantiates both PythonFMU FMUs once per run, in this process: give back the reference
-    PythonFMU 0.7.0 takes from each slave module's ``__dict__`` (``harness.fmu_cache``;
+    PythonFMU 0.7.0 takes from each slave module's ``__dict__`` (``harness.cosim.fmu_cache``;
     unbalanced, the garbage collector of a process running these hosts crashed later)."""
-    from harness.fmu_cache import give_back_module_dict_reference
+    from harness.cosim.fmu_cache import give_back_module_dict_reference
 
     for fmu in (PLANT_FMU, CONTROLLER_FMU):
         give_back_module_dict_reference(fmu.stem)  # the slave module is named as the FMU (build_fmu.py)

@@ -32,9 +32,9 @@ from pathlib import Path
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from harness.fmi_log import FmiLog
-from harness.fmu_cache import extract_fmu
-from harness.master import Master, System
+from harness.cosim.fmi_log import FmiLog
+from harness.cosim.fmu_cache import extract_fmu
+from harness.cosim.master import Master, System
 from harness.scenario import approach_and_touch_system
 
 BASELINE_RUN = 100

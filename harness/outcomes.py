@@ -1,7 +1,7 @@
 """What a sweep measures in each approach-and-touch co-simulation (one row of the outcome table).
 
 The measures read the recorded rows of a ``SimulationResult`` (communication points and both limits of every
-located event) and the parameters after initialization.  The sweep engine (``harness.sweep``) knows nothing
+located event) and the parameters after initialization.  The sweep engine (``harness.cosim.sweep``) knows nothing
 of them: it calls ``contact_outcomes(result)`` and writes the columns named in ``CONTACT_COLUMNS``.
 """
 
@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from harness.master import SimulationResult
+from harness.cosim.master import SimulationResult
 
 SETTLE_BAND = 0.02  # settled: |Fc - Fd| <= 2 % of Fd from then on
 

@@ -27,7 +27,7 @@ _LIMIT_OFFSET = 1e-12  # [s] the two sides of a mode change inside a step are dr
 COSIM_COLOR, REFERENCE_COLOR = "tab:blue", "tab:orange"
 STATE_COLOR, TIME_COLOR, CONTACT_COLOR, MARK_COLOR = "tab:red", "tab:green", "black", "tab:purple"
 
-from harness.outputs import save_figure  # noqa: E402
+from harness.cosim.outputs import save_figure  # noqa: E402
 
 
 @dataclass
@@ -217,42 +217,3 @@ def _graze_inset(axis, time, Fc, reference, shift: float, graze: float, smallest
         inset.set_title(f"graze: smallest $F_c$ = {smallest:.2g} N (plant)", fontsize=8)
     inset.tick_params(labelsize=7)
     inset.grid(alpha=0.3)
-
-
-MAX_PANELS = 8  # more chosen outputs than this share one panel
-
-
-def plot_outputs(values: np.ndarray, names: list[str], events, path: Path | str, title: str = "",
-                 *, fixed_step: bool = False) -> Path:
-    """Any system: each of ``names`` (columns of ``values``) against time, one panel each (up to
-    ``MAX_PANELS``; more share one), with the state and time events (``LocatedEvent``s) marked."""
-    time = values["time"]
-    together = len(names) > MAX_PANELS
-    count = 1 if together or not names else len(names)
-    figure, axes = plt.subplots(count, 1, sharex=True, squeeze=False, figsize=(10, min(2.0 + 1.9 * count, 14)),
-                                layout="constrained")
-    axes = axes[:, 0]
-    for position, name in enumerate(names):
-        axis = axes[0 if together else position]
-        column = values[name]
-        stepped = column.dtype.kind in "biu"  # Integer, Enumeration and Boolean outputs are piecewise constant
-        axis.plot(time, column.astype(float), lw=1.3, label=name, drawstyle="steps-post" if stepped else "default")
-        if not together:
-            axis.set_ylabel(name)
-    state_label = "crossing seen at a communication point" if fixed_step else "state event (located)"
-    marked = set()
-    for axis in axes:
-        axis.grid(alpha=0.3)
-        for event in events:
-            color = TIME_COLOR if event.kind == "time" else STATE_COLOR
-            label = "time event" if event.kind == "time" else state_label
-            axis.axvline(event.time, color=color, lw=0.7, alpha=0.8, label=None if label in marked else label)
-            marked.add(label)
-        if together or axis is axes[0]:
-            axis.legend(loc="best", fontsize=8)
-    axes[-1].set_xlabel(r"$t$ [s]")
-    figure.suptitle(title or "co-simulation")
-    try:
-        return save_figure(figure, Path(path), dpi=110)
-    finally:
-        plt.close(figure)

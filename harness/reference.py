@@ -1,6 +1,6 @@
 """Independent reference traces of the approach-and-touch problem, straight from the paper's closed forms.
 
-Nothing here imports ``fmu_src/``, ``harness.design``, ``harness.fmu_sources``, ``harness.master`` or the
+Nothing here imports ``fmu_src/``, ``harness.design``, ``harness.fmu_sources``, ``harness.cosim.master`` or the
 plant physics: the references check that code, so they are written again from the paper
 (approach-and-touch paper, eqs. (1)-(22), with the corrections of NOTES.md: zeta = c / (2 m wn),
 Qm = 10 N, Fc = -k x2 - c x2', x2 in contact obeys m x2'' + c x2' + k x2 = -Q).
@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from harness.outputs import write_text
+from harness.cosim.outputs import write_text
 
 SCENARIOS = ("fig2", "fig3", "fig4", "fig5", "fig6")
 COLUMNS = ("time", "x1", "x2", "v", "Fc", "Q")

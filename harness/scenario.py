@@ -7,7 +7,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from harness.master import Connection, EventIndicator, Instance, ParameterBinding, System
+from harness.cosim.master import Connection, EventIndicator, Instance, ParameterBinding, System
 
 DIST = Path(__file__).resolve().parent.parent / "dist"
 PLANT_FMU = DIST / "ContactPlant.fmu"

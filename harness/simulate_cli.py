@@ -1,441 +1,83 @@
-"""``python -m harness simulate``: co-simulate a system with the event-locating master.
+"""``python -m harness simulate``: co-simulate the approach-and-touch system (or any other) with the master.
 
 The system is the approach-and-touch one (the default; --strategy, --plant-fmu, --controller-fmu), the one in an
 SSP file (--ssp), or any set of FMUs (--fmu [NAME=]PATH ... --connect SRC DST ...).  Events: --event,
 --time-event, --event-hint (on top of an SSP's own).  FMPy's flag names --output-file, --step-size,
---output-interval, --output-variables and --fmi-logging are accepted."""
+--output-interval, --output-variables and --fmi-logging are accepted.  The command is the generic one of
+``harness.cosim.simulate_cli`` with the approach-and-touch system built in: its summary (impacts, the final
+state) and its figure (the paper's layout) where the system has what they read."""
 
 from __future__ import annotations
 
-import argparse
-import math
-import os
-import signal
-import sys
-import tempfile
-import threading
-import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
-from harness.cli_util import VersionAction, parse_start_values
-from harness.master import MAX_STEPS, Master, MasterError, StartValueError, System
-from harness.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path
-from harness.results_io import column_types, column_units, write_csv, write_stats_json
+from harness.cosim import simulate_cli
+from harness.cosim.system_cli import SpecError, missing_variables, names_used
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
-from harness.ssp import ssp_system
-from harness.system_cli import (
-    EVENT_SYNTAX,
-    SpecError,
-    check_system,
-    missing_variables,
-    model_variables,
-    names_used,
-    outputs_of,
-    parse_event_spec,
-    parse_qualified,
-    plain_system,
-    with_events,
-)
 
-DEFAULT_OUTPUT = Path("results") / "approach_and_touch.csv"
-# What the approach-and-touch summary reads, and what its figure (harness.plots.plot_approach_and_touch) reads:
-# outputs of the result, and parameters after initialization.  Checked before the run.
+# What the summary reads, and what the figure (harness.plots.plot_approach_and_touch) reads: outputs of the
+# result, and parameters after initialization.  Checked before the run.
 SUMMARY_OUTPUTS = ("plant.impacts", "plant.x2", "plant.Fc", "plant.v")
 FIGURE_OUTPUTS = ("plant.x1", "plant.x2", "plant.v", "plant.gap", "plant.in_contact", "plant.Fc", "controller.Q")
 FIGURE_PARAMETERS = ("plant.m", "plant.k", "plant.c", "plant.delta")
-MAX_EVENT_LINES = 20  # events listed one a line by the generic summary
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number > 0")
-    return value
+class ApproachAndTouch(simulate_cli.Application):
+    default_output = Path("results") / "approach_and_touch.csv"
+    summary_applies_to_every_event = True
 
+    def add_arguments(self, parser) -> None:
+        parser.add_argument("--strategy", type=int, choices=range(5), default=None, metavar="N",
+                            help="0: constant Fd from the start (Fig. 2); 1-4: the paper's strategies (default 4; "
+                                 "with --ssp: the file's, and N replaces it, plant.v_start following the design)")
+        parser.add_argument("--plant-fmu", type=Path, default=PLANT_FMU, help="swap in another plant FMU")
+        parser.add_argument("--controller-fmu", type=Path, default=CONTROLLER_FMU,
+                            help="swap in another controller FMU")
 
-def _finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be >= 1")
-    return value
-
-
-def register_cli(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "simulate", help="co-simulate FMUs (by default the plant and the controller), locating state and time events",
-        description=__doc__)
-    parser.add_argument("--version", action=VersionAction)
-    parser.add_argument("--strategy", type=int, choices=range(5), default=None, metavar="N",
-                        help="0: constant Fd from the start (Fig. 2); 1-4: the paper's strategies (default 4; "
-                             "with --ssp: the file's, and N replaces it, plant.v_start following the design)")
-    parser.add_argument("--ssp", type=Path, metavar="FILE",
-                        help="take the system (FMUs, connections, parameter values, events) from an SSP file, "
-                             "e.g. dist/ApproachAndTouch.ssp; --start-values apply on top of the file's values")
-    parser.add_argument("--fmu", action="append", default=[], metavar="[NAME=]PATH",
-                        help="an FMU instance of the system (repeat for each; NAME defaults to the file's stem); "
-                             "with --connect, any system instead of the approach-and-touch one")
-    parser.add_argument("--connect", nargs=2, action="append", default=[], metavar=("SRC", "DST"),
-                        help="a connection instance.output instance.input (repeat for each)")
-    parser.add_argument("--event", action="append", default=[], metavar=EVENT_SYNTAX,
-                        help="a state event where the output crosses LEVEL (default 0; Integer/Boolean: where it "
-                             "changes), in both directions unless one is given (repeatable)")
-    parser.add_argument("--time-event", action="append", default=[], metavar="INSTANCE.VAR",
-                        help="an output holding the absolute time of its FMU's next time event (repeatable)")
-    parser.add_argument("--event-hint", action="append", default=[], metavar="INSTANCE.VAR",
-                        help="an output holding the time of an event the FMU located inside its last step, "
-                             "tried first when a crossing is located (repeatable)")
-    parser.add_argument("--start-values", nargs="+", metavar="NAME VALUE", default=[],
-                        help="e.g. plant.k 120 controller.Qm 12 (instance.variable pairs; Booleans: 0, 1, "
-                             "true, false); only parameters, inputs and variables with initial exact or approx "
-                             "can be set")
-    parser.add_argument("--start-time", type=_finite_float, default=0.0, help="default 0 s")
-    parser.add_argument("--stop-time", type=_finite_float, default=1.0, help="default 1 s")
-    parser.add_argument("--step", "--step-size", "--output-interval", dest="step", type=_positive_float,
-                        default=1e-2,
-                        help="communication step h (default 0.01 s); --output-interval is the same: the master "
-                             "records a row at every communication point and at both sides of every event")
-    parser.add_argument("--tolerance", type=_positive_float, default=1e-10,
-                        help="event-time tolerance, smaller than the step (default 1e-10 s)")
-    parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
-    parser.add_argument("--max-steps", type=_positive_int, default=MAX_STEPS, metavar="N",
-                        help=f"refuse a run that takes more communication steps (default {MAX_STEPS})")
-    parser.add_argument("--timeout", type=_positive_float, metavar="SECONDS",
-                        help="stop a run that takes longer (wall-clock); what was recorded is written to "
-                             "<output>.incomplete.csv")
-    parser.add_argument("--plant-fmu", type=Path, default=PLANT_FMU, help="swap in another plant FMU")
-    parser.add_argument("--controller-fmu", type=Path, default=CONTROLLER_FMU, help="swap in another controller FMU")
-    parser.add_argument("--output", "--output-file", dest="output", type=Path, default=DEFAULT_OUTPUT,
-                        help=f"CSV (default {DEFAULT_OUTPUT})")
-    parser.add_argument("--output-variables", nargs="+", metavar="NAME", default=None,
-                        help="only these outputs (instance.variable) in the CSV and the figure, after time "
-                             "(default: every output in the CSV, every Real output in a generic figure)")
-    parser.add_argument("--fmi-logging", action="store_true",
-                        help="print every message the FMUs log (default: only those worse than OK)")
-    parser.add_argument("--stats-json", type=Path,
-                        help="write the run's statistics as JSON (settings, FMUs with GUID and SHA-256, versions, "
-                             "events, counts, final values; schema: docs/stats.schema.json)")
-    parser.add_argument("--plot", type=Path, help="write the figure, .png, .pdf or .svg (default: the CSV's name "
-                                                  "with .png)")
-    parser.add_argument("--no-plot", action="store_true", help="write no figure")
-    parser.set_defaults(func=run_simulate_cli)
-
-
-def _incomplete_path(output: Path) -> Path:
-    return output.with_name(output.stem + ".incomplete.csv")
-
-
-def _check_outputs(args) -> None:
-    """Every output path checked before anything runs (``OutputPathError``, a usage error)."""
-    paths = [(args.output, "--output", None), (_incomplete_path(args.output), "--output (its .incomplete.csv)", None)]
-    if args.stats_json:
-        paths.append((args.stats_json, "--stats-json", None))
-    if not args.no_plot:
-        if args.plot is not None:
-            paths.append((args.plot, "--plot", FIGURE_SUFFIXES))
-        else:
-            paths.append((args.output.with_suffix(".png"), "--output (its figure)", FIGURE_SUFFIXES))
-    seen = {}
-    for path, option, suffixes in paths:
-        check_output_path(path, option, suffixes)
-        key = path.absolute()
-        if key in seen:
-            raise OutputPathError(f"{option} and {seen[key]} are the same file {str(path)!r}")
-        seen[key] = option
-
-
-class _Signals:
-    """SIGINT and SIGTERM during a run: the master is asked to stop at its next safe point.
-
-    The signal is taken from a wakeup pipe by a thread of its own, so that it is seen even while the main
-    thread is inside an FMU call (where Python runs no signal handler)."""
-
-    NAMES = {signal.SIGINT: "SIGINT", signal.SIGTERM: "SIGTERM"}
-
-    def __init__(self):
-        self.received: int | None = None
-        self.master: Master | None = None
-        self._previous = {}
-        self._reader, self._writer = os.pipe()
-        os.set_blocking(self._writer, False)
-        for number in self.NAMES:
-            self._previous[number] = signal.signal(number, lambda *_: None)
-        self._previous_wakeup = signal.set_wakeup_fd(self._writer, warn_on_full_buffer=False)
-        threading.Thread(target=self._listen, daemon=True).start()
-
-    def _listen(self) -> None:
-        while True:
-            try:
-                data = os.read(self._reader, 16)
-            except OSError:
-                return
-            if not data:  # restore() closed the other end
-                os.close(self._reader)
-                return
-            for number in data:
-                if number in self.NAMES and self.received is None:
-                    self.received = number
-                    if self.master is not None:
-                        self.master.request_stop(self.NAMES[number])
-
-    @property
-    def exit_code(self) -> int:
-        return 128 + int(self.received)
-
-    def restore(self) -> None:
-        signal.set_wakeup_fd(self._previous_wakeup)
-        for number, handler in self._previous.items():
-            signal.signal(number, handler)
-        os.close(self._writer)
-
-
-@dataclass
-class _Plan:
-    """What runs and what is written: the system, the CSV's columns after time (None: every output) and whether
-    the approach-and-touch summary and figure apply (``contact``) or the generic ones."""
-
-    system: System
-    columns: list[str] | None
-    figure_columns: list[str]
-    contact: bool
-    note: str | None = None  # why the generic summary replaces the approach-and-touch one (told with it)
-
-
-def _selected(values, columns: list[str] | None):
-    if columns is None:
-        return values
-    from numpy.lib import recfunctions
-
-    return recfunctions.repack_fields(values[["time", *columns]])
-
-
-def _write_result(path: Path, values, plan: _Plan) -> None:
-    """The CSV and, beside it, its units and types (``<name>.units.json``)."""
-    values = _selected(values, plan.columns)
-    write_csv(path, values, units=column_units(values, plan.system), types=column_types(values, plan.system))
-
-
-def _write_partial(args, result, plan: _Plan) -> str:
-    """Write what a stopped run recorded to <output>.incomplete.csv; the line telling the user."""
-    if result is None or not len(result.values):
-        return "nothing was recorded"
-    partial = _incomplete_path(args.output)
-    try:
-        _write_result(partial, result.values, plan)
-    except OSError as error:
-        return f"the results recorded until then could not be written to {partial}: {error}"
-    return (f"the results recorded until then (t = {float(result.values['time'][-1])!r} s) are in {partial} "
-            "(incomplete)")
-
-
-def run_simulate_cli(args, parser) -> int:
-    if not args.stop_time > args.start_time:
-        parser.error(f"--stop-time {args.stop_time!r} must be after --start-time {args.start_time!r}")
-    try:
-        _check_outputs(args)
-    except OutputPathError as error:
-        parser.error(str(error))
-    signals = _Signals() if threading.current_thread() is threading.main_thread() else None
-    folders: list[tempfile.TemporaryDirectory] = []  # the SSP's extracted FMUs
-    try:
-        return _run(args, parser, signals, folders)
-    finally:
-        for folder in folders:
-            folder.cleanup()
-        if signals is not None:
-            signals.restore()
-
-
-def _system(args, start_values, folders) -> tuple[System, str]:
-    """The system the options describe and its form: "fmu", "ssp" or "scenario"."""
-    swapped = args.plant_fmu != PLANT_FMU or args.controller_fmu != CONTROLLER_FMU
-    if args.fmu:
-        if args.ssp is not None:
-            raise SpecError("--fmu and --ssp: give the system one way; allowed: --fmu [NAME=]PATH ... or --ssp FILE")
-        if swapped:
-            raise SpecError("--plant-fmu and --controller-fmu do not apply with --fmu: name every FMU with --fmu")
-        if args.strategy is not None:
+    def check_options(self, args, form: str) -> None:
+        if args.plant_fmu != PLANT_FMU or args.controller_fmu != CONTROLLER_FMU:
+            raise SpecError("--plant-fmu and --controller-fmu do not apply with --fmu: name every FMU with --fmu"
+                            if form == "fmu" else
+                            "--plant-fmu and --controller-fmu do not apply with --ssp: the FMUs come from the SSP file")
+        if form == "fmu" and args.strategy is not None:
             raise SpecError("--strategy applies to the approach-and-touch system only; with --fmu set "
                             "controller.strategy in --start-values")
-        return plain_system(args.fmu, args.connect, start_values), "fmu"
-    if args.connect:
-        raise SpecError(f"--connect {' '.join(args.connect[0])}: connections apply with --fmu only (an SSP and the "
-                        "approach-and-touch system have their own)")
-    if args.ssp is not None:
-        if swapped:
-            raise SpecError("--plant-fmu and --controller-fmu do not apply with --ssp: the FMUs come from the SSP "
-                            "file")
-        scratch = tempfile.TemporaryDirectory(prefix="ssp-")  # removed when this command ends
-        folders.append(scratch)
-        return ssp_system(args.ssp, start_values, args.strategy, extract_to=scratch.name), "ssp"
-    return approach_and_touch_system(4 if args.strategy is None else args.strategy, start_values,
-                                     args.plant_fmu, args.controller_fmu), "scenario"
 
+    def default_system(self, args, start_values: dict):
+        return approach_and_touch_system(4 if args.strategy is None else args.strategy, start_values,
+                                         args.plant_fmu, args.controller_fmu)
 
-def _plan(args, start_values, folders) -> _Plan:
-    """The system, checked against its FMUs' model descriptions before anything runs (``SpecError``)."""
-    events = [parse_event_spec(text) for text in args.event]
-    time_events = [parse_qualified(text, "--time-event") for text in args.time_event]
-    hints = [parse_qualified(text, "--event-hint") for text in args.event_hint]
-    system, form = _system(args, start_values, folders)
-    variables = model_variables(system)
-    if form == "scenario":
+    def ssp_system(self, args, path, start_values, extract_to):
+        from harness.scenario_ssp import approach_and_touch_ssp_system
+
+        return approach_and_touch_ssp_system(path, start_values, args.strategy, extract_to=extract_to)
+
+    def check_default_system(self, args, system, variables, start_values) -> None:
         missing = [name for name in missing_variables(variables, names_used(system)) if name not in start_values]
         if missing:
             raise SpecError(
                 "the approach-and-touch scenario connects, watches and sets variables that the FMUs do not declare: "
                 f"{', '.join(missing)} (plant: {args.plant_fmu}, controller: {args.controller_fmu}); give FMUs "
                 "that have them, or describe your system with --fmu ... --connect ...")
-    system = with_events(system, events, time_events, hints)
-    check_system(system, variables)
-    outputs = outputs_of(variables)
-    if args.output_variables is not None:
-        unknown = [name for name in args.output_variables if name not in outputs]
-        if unknown:
-            raise SpecError(f"--output-variables {' '.join(unknown)}: not an output of the system; outputs: "
-                            f"{', '.join(outputs)}")
-        columns = list(dict.fromkeys(args.output_variables))
-    else:
-        columns = None
-    lacking = [name for name in dict.fromkeys([*SUMMARY_OUTPUTS, *FIGURE_OUTPUTS]) if name not in outputs]
-    lacking += missing_variables(variables, FIGURE_PARAMETERS)
-    note = (f"note: the FMUs lack {', '.join(lacking)}: a generic summary and figure instead of the "
-            "approach-and-touch ones") if lacking and form == "scenario" else None
-    real_outputs = [f"{instance}.{v.name}" for instance, declared in variables.items()
-                    for v in declared.values() if v.causality == "output" and v.type == "Real"]
-    return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note)
+
+    def own_outputs_missing(self, variables, outputs) -> list[str]:
+        lacking = [name for name in dict.fromkeys([*SUMMARY_OUTPUTS, *FIGURE_OUTPUTS]) if name not in outputs]
+        return lacking + missing_variables(variables, FIGURE_PARAMETERS)
+
+    def summary(self, values) -> list[str]:
+        return [f"impacts: {values['plant.impacts'][-1]}; final x2 = {values['plant.x2'][-1]:.10g} m, "
+                f"Fc = {values['plant.Fc'][-1]:.10g} N, v = {values['plant.v'][-1]:.3g} m/s"]
+
+    def figure(self, args, result, system, path, mode) -> Path:
+        from harness.plots import plot_approach_and_touch
+
+        strategy = next((int(i.start_values["strategy"]) for i in system.instances
+                         if i.name == "controller" and "strategy" in i.start_values), args.strategy)
+        title = f"strategy {strategy}, h = {args.step} s, {mode}"
+        return plot_approach_and_touch(result, path, title, fixed_step=args.fixed_step)
 
 
-def _run(args, parser, signals, folders) -> int:
-    try:
-        start_values = parse_start_values(args.start_values, booleans=True)
-        plan = _plan(args, start_values, folders)
-        system = plan.system
-        master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
-                        timeout=args.timeout, max_steps=args.max_steps)
-        master.check_run(args.start_time, args.stop_time)
-    except (argparse.ArgumentTypeError, ValueError) as error:
-        parser.error(str(error))
-
-    def hang(error: MasterError) -> None:
-        """An FMU call that never returns: write what was recorded, clean up and end the process."""
-        code = signals.exit_code if signals is not None and signals.received is not None else 1
-        print(f"error: {error}", file=sys.stderr)
-        try:
-            print(_write_partial(args, error.result, plan), file=sys.stderr)
-        finally:
-            master.remove_extracted()
-            for folder in folders:
-                folder.cleanup()
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(code)
-
-    master.on_hang = hang
-    if signals is not None:
-        signals.master = master
-        if signals.received is not None:  # a signal before the run started
-            print(f"stopped by {signals.NAMES[signals.received]} before the run started", file=sys.stderr)
-            return signals.exit_code
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            result = master.simulate(args.start_time, args.stop_time)
-        except StartValueError as error:
-            parser.error(str(error))
-        except MasterError as error:
-            if args.fmi_logging and error.result is not None:  # the error names the messages worse than OK
-                _print_log(args, error.result.messages)
-            told = _write_partial(args, error.result, plan)
-            if args.stats_json:
-                write_stats_json(args.stats_json, error.result, master, args.start_time, args.stop_time,
-                                 error=str(error))
-            if error.stopped_by in ("SIGINT", "SIGTERM"):
-                print(f"{error}; {told}", file=sys.stderr)
-                return signals.exit_code
-            print(f"error: {error}", file=sys.stderr)
-            print(told, file=sys.stderr)
-            return 1
-    for warning in caught:
-        print(f"warning: {warning.message}", file=sys.stderr)
-    _print_log(args, result.messages)
-
-    strategy = next((int(i.start_values["strategy"]) for i in system.instances
-                     if i.name == "controller" and "strategy" in i.start_values), args.strategy)
-    try:
-        _write_outputs(args, result, strategy, plan, master)
-    except BrokenPipeError:  # the reader of the summary went away: python -m harness ends quietly
-        raise
-    except OSError as error:  # e.g. a full disk: the target keeps what it held before
-        print(f"error: cannot write the results: {error}", file=sys.stderr)
-        return 1
-    return 0
-
-
-def _print_log(args, messages) -> None:
-    for message in messages:
-        if args.fmi_logging or message.status > 0:
-            print(f"FMU log: {message}", file=sys.stderr)
-
-
-def _write_outputs(args, result, strategy, plan: _Plan, master) -> None:
-    _write_result(args.output, result.values, plan)
-    if args.stats_json:  # before the summary: a summary that cannot be printed loses no file
-        write_stats_json(args.stats_json, result, master, args.start_time, args.stop_time)
-    stats = result.statistics
-    mode = "fixed step" if args.fixed_step else "event location"
-    print(f"wrote {args.output} ({len(result.values)} rows, {args.start_time} to {args.stop_time} s, "
-          f"h = {args.step} s, {mode})")
-    values = result.values
-    if plan.note:
-        print(plan.note, file=sys.stderr)
-    if plan.contact:
-        print(f"  impacts: {values['plant.impacts'][-1]}; final x2 = {values['plant.x2'][-1]:.10g} m, "
-              f"Fc = {values['plant.Fc'][-1]:.10g} N, v = {values['plant.v'][-1]:.3g} m/s")
-    print(f"  doStep calls: {stats.do_step_calls}; rollbacks: {stats.rollbacks}")
-    if not plan.contact:
-        kinds = [event.kind for event in stats.events]
-        print(f"  events: {kinds.count('state')} state, {kinds.count('time')} time")
-    shown = stats.events if plan.contact else stats.events[:MAX_EVENT_LINES]
-    for event in shown:
-        what = {1: "rising", -1: "falling", 0: "switch"}[event.direction]
-        print(f"  {event.kind} event at t = {event.time:.12f} s: {event.indicator} ({what})")
-    if len(shown) < len(stats.events):
-        print(f"  ... and {len(stats.events) - len(shown)} more events"
-              + (f" (all in {args.stats_json})" if args.stats_json else " (all in --stats-json)"))
-    if not plan.contact:
-        for name in plan.columns if plan.columns is not None else values.dtype.names[1:]:
-            final = values[name][-1]
-            print(f"  final {name} = {final:.10g}" if values[name].dtype.kind == "f" else
-                  f"  final {name} = {final}")
-    if args.stats_json:
-        print(f"wrote {args.stats_json}")
-    if not args.no_plot:
-        figure = args.plot or args.output.with_suffix(".png")
-        if plan.contact and plan.columns is None:
-            from harness.plots import plot_approach_and_touch
-
-            title = f"strategy {strategy}, h = {args.step} s, {mode}"
-            print(f"wrote {plot_approach_and_touch(result, figure, title, fixed_step=args.fixed_step)}")
-        else:
-            from harness.plots import plot_outputs
-
-            title = f"h = {args.step} s, {mode}"
-            drawn = plot_outputs(values, plan.figure_columns, stats.events, figure, title, fixed_step=args.fixed_step)
-            print(f"wrote {drawn}")
+def register_cli(subparsers) -> None:
+    simulate_cli.register_cli(subparsers, ApproachAndTouch(), __doc__,
+                              "co-simulate FMUs (by default the plant and the controller), locating state and time "
+                              "events")

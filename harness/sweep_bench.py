@@ -16,10 +16,11 @@ import time
 
 import numpy as np
 
-from harness.master import Master
+from harness.cosim.master import Master
+from harness.cosim.sweep import Settings, parse_vary, scenario_values, sweep
 from harness.outcomes import contact_outcomes
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
-from harness.sweep import ApproachAndTouchSource, Settings, parse_vary, scenario_values, sweep
+from harness.scenario_sweep import ApproachAndTouchSource
 
 
 def _load(path):

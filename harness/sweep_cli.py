@@ -15,18 +15,16 @@ import sys
 import tempfile
 from pathlib import Path
 
-from harness.cli_util import parse_start_values
-from harness.scenario import CONTROLLER_FMU, PLANT_FMU
-from harness.sweep import (
+from harness.cosim.cli_util import parse_start_values, positive_float, positive_int
+from harness.cosim.sweep import (
     MASTER_OPTIONS,
     SAMPLERS,
-    ApproachAndTouchSource,
     Samples,
     Settings,
     SweepSpecError,
-    SystemSource,
     check_names,
     default_context,
+    latency_input_of,
     nominal_value,
     parse_sample,
     parse_vary,
@@ -35,21 +33,12 @@ from harness.sweep import (
     sweep,
     write_parquet,
 )
+from harness.scenario import CONTROLLER_FMU, PLANT_FMU
+from harness.scenario_sweep import ApproachAndTouchSource, ApproachAndTouchSystemSource
 
 DEFAULT_OUTPUT = Path("results") / "sweep.csv"
 
 
-def _positive(kind):
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a {kind.__name__}") from None
-        if not value > 0 or (kind is float and value == float("inf")):
-            raise argparse.ArgumentTypeError(f"{text!r}: must be > 0")
-        return value
-
-    return parse
 
 
 def register_cli(subparsers) -> None:
@@ -66,7 +55,7 @@ def register_cli(subparsers) -> None:
                       help="e.g. plant.k,plant.c -5%%:+5%%:11: each name over nominal*(1+change), one axis each")
     vary.add_argument("--sample", nargs=2, action="append", default=[], metavar=("NAME", "DIST"),
                       help="LO:HI (uniform) or normal:MEAN:SD; the samples are drawn jointly")
-    vary.add_argument("--samples", type=_positive(int), default=64, help="number of samples (default 64)")
+    vary.add_argument("--samples", type=positive_int, default=64, help="number of samples (default 64)")
     vary.add_argument("--sampler", choices=SAMPLERS, default="sobol", help="default sobol (scrambled)")
     vary.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
     system = parser.add_argument_group("the system and the master (the values that do not vary)")
@@ -79,17 +68,17 @@ def register_cli(subparsers) -> None:
     system.add_argument("--controller-fmu", type=Path, default=CONTROLLER_FMU)
     system.add_argument("--start-time", type=float, default=0.0)
     system.add_argument("--stop-time", type=float, default=1.0, help="default 1 s")
-    system.add_argument("--step", type=_positive(float), default=1e-2, help="default 0.01 s")
-    system.add_argument("--tolerance", type=_positive(float), default=1e-10, help="default 1e-10 s")
+    system.add_argument("--step", type=positive_float, default=1e-2, help="default 0.01 s")
+    system.add_argument("--tolerance", type=positive_float, default=1e-10, help="default 1e-10 s")
     system.add_argument("--fixed-step", action="store_true", help="no event location")
     system.add_argument("--latency", type=float, default=0.0, help="detection latency [s] (default 0)")
     system.add_argument("--latency-input", default="controller.Fc",
                         help="the input whose connection the latency delays (default controller.Fc)")
     run = parser.add_argument_group("where it runs, what it writes")
-    run.add_argument("--workers", type=_positive(int), default=os.cpu_count() or 1,
+    run.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,
                      help=f"local worker processes (default {os.cpu_count() or 1})")
     run.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://127.0.0.1:8786")
-    run.add_argument("--chunk-size", type=_positive(int), help="scenarios per task (default: about 8 per worker)")
+    run.add_argument("--chunk-size", type=positive_int, help="scenarios per task (default: about 8 per worker)")
     run.add_argument("--context", choices=("forkserver", "spawn"), default=default_context(),
                      help=f"how local workers start (default {default_context()})")
     run.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help=f"the table (default {DEFAULT_OUTPUT})")
@@ -101,7 +90,7 @@ def register_cli(subparsers) -> None:
     bench = parser.add_argument_group("benchmark")
     bench.add_argument("--bench", action="store_true",
                        help="measure throughput on the 4-step scenario against a bare FMU2Slave loop and exit")
-    bench.add_argument("--bench-scenarios", type=_positive(int), default=200,
+    bench.add_argument("--bench-scenarios", type=positive_int, default=200,
                        help="scenarios per measurement (default 200)")
     parser.set_defaults(func=run_sweep_cli)
 
@@ -110,13 +99,13 @@ def build(args):
     """The source, settings and scenario values the arguments describe (SweepSpecError if they are bad)."""
     start_values = parse_start_values(args.start_values)
     if args.ssp is not None:
-        from harness.ssp import load_ssp
+        from harness.cosim.ssp import load_ssp
 
         if args.plant_fmu != PLANT_FMU or args.controller_fmu != CONTROLLER_FMU:
             raise SweepSpecError("--plant-fmu and --controller-fmu do not apply with --ssp")
         args._scratch = tempfile.TemporaryDirectory(prefix="sweep-ssp-")  # the extracted FMUs, for the workers
-        source = SystemSource(load_ssp(args.ssp, args._scratch.name).system, start_values, args.strategy,
-                              label=str(args.ssp))
+        source = ApproachAndTouchSystemSource(load_ssp(args.ssp, args._scratch.name).system, start_values,
+                                              label=str(args.ssp), strategy=args.strategy)
     else:
         source = ApproachAndTouchSource(4 if args.strategy is None else args.strategy, start_values,
                                         str(args.plant_fmu), str(args.controller_fmu))
@@ -138,7 +127,7 @@ def build(args):
         raise SweepSpecError("nothing varies: give --vary, --vary-rel or --sample (e.g. --vary plant.k 90:110:41); "
                              f"names: instance.variable or {', '.join(MASTER_OPTIONS)}")
     values = scenario_values(axes, samples)
-    check_names(source, [n for n in values[0] if not n.endswith(" (rel)")], settings.latency_input)
+    check_names(source, [n for n in values[0] if not n.endswith(" (rel)")], latency_input_of(source, settings))
     return source, settings, values
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.sweep import SweepResult
+from harness.cosim.sweep import SweepResult
 
 
 def _axes(result: SweepResult) -> list[str]:

@@ -69,7 +69,7 @@ def pytest_unconfigure(config):
     and one full run of the suite, every test passed, still died with SIGSEGV in finalization (exit 139)."""
     import os
 
-    from harness import fmu_cache
+    from harness.cosim import fmu_cache
 
     fmu_cache.remove_folders()  # what atexit would have done
     sys.stdout.flush()

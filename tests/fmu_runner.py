@@ -7,9 +7,9 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from harness.fmi_log import FmiLog
-from harness.fmu_cache import compensate_pythonfmu_dict_release
-from harness.master import release
+from harness.cosim.fmi_log import FmiLog
+from harness.cosim.fmu_cache import compensate_pythonfmu_dict_release
+from harness.cosim.master import release
 
 
 class SlaveRunner:

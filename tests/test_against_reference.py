@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness import compare, reference
-from harness.master import Master
+from harness import reference
+from harness.cosim import compare
+from harness.cosim.master import Master
 from harness.scenario import approach_and_touch_system
 
 SCENARIOS = {  # reference scenario: (strategy, start values)

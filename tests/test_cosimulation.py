@@ -7,8 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from harness.cosim.master import Master
 from harness.design import design
-from harness.master import Master
 from harness.scenario import approach_and_touch_system
 
 PAPER = {"m": 1.0, "k": 100.0, "c": 2.0, "Fd": 5.0, "Qm": 10.0}
@@ -84,7 +84,7 @@ def test_fixed_step_detects_contact_late_and_strategy_4_bounces(built_fmus):
 def test_each_exchange_reads_each_fmus_outputs_once(built_fmus, monkeypatch):
     """One fmi2Get call per FMU and variable type per exchange, and none elsewhere in the stepping loop:
     connections, indicators, time events, hints and rows all take the values read there."""
-    from harness import fmu_cache
+    from harness.cosim import fmu_cache
 
     reads: list[tuple[str, str, str]] = []  # (where, instance, function)
     where = ["outside the loop"]

@@ -100,7 +100,7 @@ else:
 """
 
 
-@pytest.mark.parametrize("first", ["", "import harness.master"])
+@pytest.mark.parametrize("first", ["", "import harness.cosim.master"])
 def test_building_after_an_fmu_was_loaded_never_makes_an_fmu_without_binaries(tmp_path, first):
     import subprocess
     import sys

@@ -27,7 +27,7 @@ def test_dense_trace_passes_through_every_recorded_row_and_finds_the_contacts():
     the co-simulation's rows (h = 1e-2, fixed step, so that the plant's contacts fall inside steps)."""
     import numpy as np
 
-    from harness.master import Master
+    from harness.cosim.master import Master
     from harness.plots import dense_plant_trace
     from harness.scenario import approach_and_touch_system
 
@@ -47,7 +47,7 @@ def test_dense_trace_passes_through_every_recorded_row_and_finds_the_contacts():
 
 def test_fixed_step_figure_calls_crossings_seen_not_located(tmp_path, monkeypatch):
     from harness import plots
-    from harness.master import Master
+    from harness.cosim.master import Master
     from harness.scenario import approach_and_touch_system
 
     drawn = []

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 from pythonfmu import FmuBuilder
 
-import harness.master as master_module
-from harness import ssp
+import harness.cosim.master as master_module
 from harness.__main__ import main
-from harness.master import Master, MasterError, _typed_start_value
+from harness.cosim import ssp
+from harness.cosim.master import Master, MasterError, _typed_start_value
 from harness.scenario import approach_and_touch_system
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -264,11 +264,11 @@ class _HalfThenFail:
 
 
 def test_a_failed_write_leaves_the_previous_file_and_no_fragment(tmp_path, monkeypatch, capsys):
-    import harness.outputs
+    import harness.cosim.outputs
 
     out = tmp_path / "r.csv"
     out.write_text("an earlier good result")
-    monkeypatch.setattr(harness.outputs, "open", _HalfThenFail, raising=False)
+    monkeypatch.setattr(harness.cosim.outputs, "open", _HalfThenFail, raising=False)
     assert main(["simulate", "--no-plot", "--output", str(out)]) == 1
     assert "cannot write the results: [Errno 28] No space left on device" in capsys.readouterr().err
     assert out.read_text() == "an earlier good result"
@@ -278,7 +278,7 @@ def test_a_failed_write_leaves_the_previous_file_and_no_fragment(tmp_path, monke
 def test_a_figure_that_fails_half_way_leaves_no_file(tmp_path, monkeypatch):
     import matplotlib.figure
 
-    from harness.outputs import save_figure
+    from harness.cosim.outputs import save_figure
 
     def broken(self, path, **options):
         Path(path).write_bytes(b"\x89PNG half")
@@ -292,7 +292,7 @@ def test_a_figure_that_fails_half_way_leaves_no_file(tmp_path, monkeypatch):
 
 
 def test_an_output_that_succeeds_replaces_the_file_and_keeps_its_mode(tmp_path):
-    from harness.outputs import write_text
+    from harness.cosim.outputs import write_text
 
     target = tmp_path / "t.txt"
     target.write_text("old")
@@ -374,7 +374,7 @@ def test_the_api_refuses_a_non_integer_strategy_before_initializing():
 
 
 def test_boolean_start_values_are_words_or_0_and_1_on_the_command_line():
-    from harness.cli_util import parse_start_values
+    from harness.cosim.cli_util import parse_start_values
 
     assert parse_start_values(["a.b", "true", "a.c", "False", "a.d", "1"], booleans=True) == {
         "a.b": True, "a.c": False, "a.d": 1.0}

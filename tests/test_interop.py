@@ -36,9 +36,11 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from harness import compare, reference  # noqa: E402
+from harness import reference  # noqa: E402
+from harness.cosim import compare  # noqa: E402
+from harness.cosim.ssp import fmpy_parameter_set, load_ssp  # noqa: E402
 from harness.exitcheck import native_host_environment  # noqa: E402
-from harness.ssp import SSP_FILE, approach_and_touch_ssp, fmpy_parameter_set, load_ssp  # noqa: E402
+from harness.scenario_ssp import SSP_FILE, approach_and_touch_ssp  # noqa: E402
 
 DIST = ROOT / "dist"
 PLANT_FMU = DIST / "ContactPlant.fmu"
@@ -104,8 +106,8 @@ def host_fmpy_ssp(ssp: str, parameters: bool = True) -> np.ndarray:
 
 def _free_fmu_keeping_its_library(component) -> None:
     """FMPy's ``free_fmu`` without unloading the FMU's library (``freeInstance`` does): the workaround
-    harness.master uses too, as unloading a PythonFMU library corrupts the heap now and then."""
-    from harness.master import release
+    harness.cosim.master uses too, as unloading a PythonFMU library corrupts the heap now and then."""
+    from harness.cosim.master import release
 
     release(component.fmu)
     shutil.rmtree(component.unzipdir, ignore_errors=True)
@@ -519,17 +521,17 @@ def test_the_native_ecos_program_needs_libpython_preloaded(strategy_2_ssp, tmp_p
 
 
 def test_the_projects_master_reads_the_ssp_fixed_step_and_event_location(strategy_2_ssp, capsys, tmp_path):
-    """The same SSP in harness.master: with --fixed-step like the hosts above (but its exchange follows
+    """The same SSP in harness.cosim.master: with --fixed-step like the hosts above (but its exchange follows
     direct feedthrough, so the braking starts where the contact is seen), and with event location."""
-    from harness.master import Master
-    from harness.ssp import ssp_system
+    from harness.cosim.master import Master
+    from harness.cosim.ssp import ssp_system
 
     system = ssp_system(strategy_2_ssp, extract_to=tmp_path)
     fixed = Master(system, step=STEP, fixed_step=True).simulate(0.0, STOP).values
     trace = np.zeros(len(fixed), dtype=DTYPE)
     for name in COLUMNS:
         trace[name] = fixed["controller.Q"] if name == "plant.Q" else fixed[name]  # Q reaches the plant at once
-    result = outcome("harness.master --fixed-step (SSP)", 2, trace[1:])
+    result = outcome("harness.cosim.master --fixed-step (SSP)", 2, trace[1:])
     show(capsys, result.report())
     assert_strategy_2_outcome(result)
     assert result.braking_from == result.t_contact_seen

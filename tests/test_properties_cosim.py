@@ -8,8 +8,8 @@ import math
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
+from harness.cosim.master import Master
 from harness.design import design
-from harness.master import Master
 from harness.scenario import approach_and_touch_system
 
 parameter_sets = st.fixed_dictionaries({

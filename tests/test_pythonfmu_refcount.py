@@ -7,7 +7,7 @@ from __future__ import annotations
 import gc
 import sys
 
-from harness.master import Instance, Master, System
+from harness.cosim.master import Instance, Master, System
 
 
 def _deficit(module_dict) -> int:

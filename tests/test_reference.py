@@ -1,4 +1,4 @@
-"""The independent reference traces (harness.reference) and the trace comparison (harness.compare).
+"""The independent reference traces (harness.reference) and the trace comparison (harness.cosim.compare).
 
 The reference is checked against itself (the paper's design conditions, rest at x2d, grazing), against
 ``solve_ivp`` and against the stored files; the comparison must accept the reference and reject traces
@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
 from harness import reference as ref
-from harness.compare import compare_event_times, compare_traces
+from harness.cosim.compare import compare_event_times, compare_traces
 
 M, K, C, FD, QM = 1.0, 100.0, 2.0, 5.0, 10.0
 X2D = -FD / K

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pythonfmu import FmuBuilder
 
-from harness.master import Connection, Instance, Master, MasterError, System
+from harness.cosim.master import Connection, Instance, Master, MasterError, System
 from harness.scenario import approach_and_touch_system
 
 TEST_FMUS = Path(__file__).parent / "fmus"

@@ -25,7 +25,8 @@ for folder in (ROOT, ROOT / "tests"):
 
 import test_interop as interop  # noqa: E402
 
-from harness.ssp import SSP_FILE, fmpy_parameter_set, load_ssp  # noqa: E402
+from harness.cosim.ssp import fmpy_parameter_set, load_ssp  # noqa: E402
+from harness.scenario_ssp import SSP_FILE  # noqa: E402
 
 STEP = 1e-3
 STOP = 3.0

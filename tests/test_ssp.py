@@ -1,4 +1,4 @@
-"""dist/ApproachAndTouch.ssp: what it holds, that it is valid SSP 1.0 and up to date, and harness.ssp's reader."""
+"""dist/ApproachAndTouch.ssp: what it holds, that it is valid SSP 1.0 and up to date, and harness.cosim.ssp's reader."""
 
 from __future__ import annotations
 
@@ -12,10 +12,11 @@ from fmpy.ssp.ssd import find_components, read_ssd
 from lxml import etree
 
 import build_fmu
-from harness import ssp
+from harness import scenario_ssp
 from harness.__main__ import main
+from harness.cosim import ssp
+from harness.cosim.master import Connection, EventIndicator, Master, ParameterBinding
 from harness.design import design
-from harness.master import Connection, EventIndicator, Master, ParameterBinding
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
 
 SHIPPED = build_fmu.DIST / build_fmu.SSP_NAME
@@ -41,7 +42,8 @@ def rezip(path, target, ssd_text: bytes):
 def test_the_shipped_ssp_is_what_build_fmu_makes_of_the_dist_fmus(tmp_path):
     assert SHIPPED.exists(), f"{SHIPPED} is missing: run `python build_fmu.py`"
     fresh = build_fmu.build_ssp(tmp_path, {"ContactPlant": PLANT_FMU, "BangBangController": CONTROLLER_FMU})
-    stale = "dist/ApproachAndTouch.ssp is stale against dist/*.fmu or harness/ssp.py: run `python build_fmu.py`"
+    stale = ("dist/ApproachAndTouch.ssp is stale against dist/*.fmu, harness/scenario_ssp.py or harness/cosim/ssp.py: "
+             "run `python build_fmu.py`")
     assert ssd_of(SHIPPED) == ssd_of(fresh), stale
     with zipfile.ZipFile(SHIPPED) as archive:
         assert sorted(archive.namelist()) == ["SystemStructure.ssd", "resources/BangBangController.fmu",
@@ -131,7 +133,7 @@ def test_fmpy_parameter_set_carries_the_component_names():
 
 def test_the_reader_gives_the_scenarios_system(tmp_path):
     read = ssp.load_ssp(SHIPPED, extract_to=tmp_path)
-    expected = approach_and_touch_system(4, ssp.approach_and_touch_start_values(4))
+    expected = approach_and_touch_system(4, scenario_ssp.approach_and_touch_start_values(4))
     assert read.name == "ApproachAndTouch" and read.parameter_sets == ["strategy4", "strategy4_fixed_step"]
     assert read.experiment == ssp.Experiment(0.0, 1.0, 1e-4)
     assert read.system.connections == expected.connections
@@ -154,15 +156,17 @@ def test_our_master_on_the_ssp_is_our_master_on_the_scenario(tmp_path):
 
 
 def test_a_strategy_replaces_the_files_and_binds_v_start(tmp_path):
-    system = ssp.ssp_system(SHIPPED, {"controller.Qm": 12.0}, strategy=2, extract_to=tmp_path / "a")
+    system = scenario_ssp.approach_and_touch_ssp_system(SHIPPED, {"controller.Qm": 12.0}, strategy=2,
+                                                        extract_to=tmp_path / "a")
     plant, controller = system.instances
     assert "v_start" not in plant.start_values
     assert controller.start_values["strategy"] == 2 and controller.start_values["Qm"] == 12.0
     assert system.bindings == [ParameterBinding("controller.v_approach", "plant.v_start")]
-    explicit = ssp.ssp_system(SHIPPED, {"plant.v_start": 1.0}, strategy=2, extract_to=tmp_path / "b")
+    explicit = scenario_ssp.approach_and_touch_ssp_system(SHIPPED, {"plant.v_start": 1.0}, strategy=2,
+                                                          extract_to=tmp_path / "b")
     assert explicit.instances[0].start_values["v_start"] == 1.0 and explicit.bindings == []
     with pytest.raises(ValueError, match="no instance 'wall'"):
-        ssp.ssp_system(SHIPPED, {"wall.k": 1.0}, extract_to=tmp_path / "c")
+        scenario_ssp.approach_and_touch_ssp_system(SHIPPED, {"wall.k": 1.0}, extract_to=tmp_path / "c")
 
 
 def test_write_then_read_keeps_the_system(tmp_path):

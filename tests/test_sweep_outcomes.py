@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.master import Master, SimulationResult, Statistics
+from harness.cosim.delay import DelayedInputMaster
+from harness.cosim.master import Master, SimulationResult, Statistics
 from harness.outcomes import contact_outcomes
 from harness.scenario import approach_and_touch_system
-from harness.sweep_delay import DelayedInputMaster
 
 REFERENCE = Path(__file__).resolve().parent / "reference"
 

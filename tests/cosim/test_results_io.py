@@ -1,4 +1,4 @@
-"""harness.results_io: the result CSV, its units sidecar and the stats JSON, read back by other readers.
+"""harness.cosim.results_io: the result CSV, its units sidecar and the stats JSON, read back by other readers.
 
 The reference values come from elsewhere: the master's own result array, the FMUs' modelDescription.xml
 parsed here with xml.etree (results_io reads it with FMPy), importlib.metadata, and readers that share no
@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 
-from harness import results_io
-from harness.master import (
+from harness.cosim import results_io
+from harness.cosim.master import (
     Connection,
     EventIndicator,
     Instance,
@@ -38,7 +38,7 @@ from harness.master import (
     System,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 STATS_SCHEMA = json.loads((ROOT / "docs" / "stats.schema.json").read_text())
 UNITS_SCHEMA = json.loads((ROOT / "docs" / "units.schema.json").read_text())
 
@@ -448,10 +448,10 @@ def test_a_c_fmu_run_writes_and_reads_back(tmp_path):
 
 
 def test_results_io_imports_nothing_of_the_application():
-    tree = ast.parse((ROOT / "harness" / "results_io.py").read_text())
+    tree = ast.parse((ROOT / "harness" / "cosim" / "results_io.py").read_text())
     imported = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
     imported |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-    assert {name for name in imported if name.startswith("harness")} <= {"harness.outputs"}, imported  # generic
+    assert {name for name in imported if name.startswith("harness")} <= {"harness.cosim.outputs"}, imported  # generic
     assert imported <= {"__future__", "csv", "dataclasses", "hashlib", "inspect", "json", "math", "os", "platform",
                         "re", "sys", "collections.abc", "importlib", "pathlib", "numpy", "fmpy",
-                        "harness.outputs"}, imported
+                        "harness.cosim.outputs"}, imported

@@ -1,4 +1,4 @@
-"""Small helpers shared by the ``python -m harness`` sub-commands."""
+"""Small helpers shared by the command-line tools (``python -m harness.cosim``, ``python -m harness``)."""
 
 from __future__ import annotations
 
@@ -47,7 +47,45 @@ class VersionAction(argparse.Action):
                          help=help or "print the project's version and exit")
 
     def __call__(self, parser, namespace, values, option_string=None):
-        from harness.results_io import project_version
+        from harness.cosim.results_io import project_version
 
         print(f"harness {project_version() or 'unknown'}")
         parser.exit()
+
+
+def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number > 0")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """An argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: must be >= 1")
+    return value
+
+
+def plain(docstring: str | None) -> str | None:
+    """A docstring as --help text: without the reStructuredText ``literal`` quotes."""
+    return docstring.replace("``", "") if docstring else docstring

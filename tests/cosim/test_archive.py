@@ -1,4 +1,4 @@
-"""harness.archive: untrusted zip archives, crafted here in tmp_path."""
+"""harness.cosim.archive: untrusted zip archives, crafted here in tmp_path."""
 
 import stat
 import struct
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from harness.archive import ArchiveError, Limits, SafeArchive, extract_archive, normalised_name
+from harness.cosim.archive import ArchiveError, Limits, SafeArchive, extract_archive, normalised_name
 
 
 def make_zip(path, members, compression=zipfile.ZIP_DEFLATED):
@@ -110,7 +110,7 @@ def _lie_about_size(path, name: bytes, size: int):
 
 
 def test_a_header_that_lies_about_the_size_does_not_get_past_the_limit(tmp_path, monkeypatch):
-    import harness.archive
+    import harness.cosim.archive
 
     archive = make_zip(tmp_path / "liar.zip", [("big.bin", bytes(8 << 20))])
     _lie_about_size(archive, b"big.bin", 100)
@@ -134,7 +134,7 @@ def test_a_header_that_lies_about_the_size_does_not_get_past_the_limit(tmp_path,
             return bytes(n)
 
     monkeypatch.setattr(zipfile.ZipFile, "open", lambda self, info: Endless())
-    monkeypatch.setattr(harness.archive, "CHUNK", 1 << 16)
+    monkeypatch.setattr(harness.cosim.archive, "CHUNK", 1 << 16)
     with pytest.raises(ArchiveError, match="'big.bin': 1048576 bytes uncompressed, above the limit of "
                                            "1000000 bytes per member"):
         SafeArchive(archive, Limits(member_bytes=1_000_000)).read("big.bin")

@@ -4,8 +4,9 @@ A sweep is the product of its axes (grids, lists, relative changes around the no
 random or low-discrepancy samples over a box or distributions).  A scenario is one value per axis; its
 names are ``instance.variable`` (a start value of that instance) or one of the master options in
 ``MASTER_OPTIONS``.  Every scenario is one ``Master(...).simulate()``; what is measured comes from a
-``measure`` function (``harness.outcomes.contact_outcomes`` for the approach-and-touch system), so this
-module knows nothing of contact.
+``measure`` function (``harness.outcomes.contact_outcomes`` for the approach-and-touch system) and each
+scenario's system from a *source* (``SystemSource`` here; ``harness.scenario_sweep`` for that system), so
+this module knows nothing of contact.
 
 Scenarios run in chunks, on a local process pool (``forkserver`` where available: its workers end with
 ``os._exit``, so an abort in interpreter finalization cannot touch them) or on a Dask cluster.  Each finished
@@ -34,16 +35,17 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.master import Master, MasterError, System
+from harness.cosim.master import Master, MasterError, System
 
 # name: (type, meaning)
 MASTER_OPTIONS: dict[str, tuple[type, str]] = {
-    "strategy": (int, "the controller's strategy (plant.v_start follows the design unless set)"),
+    "strategy": (int, "handed to the system source, which gives it its meaning (harness.scenario_sweep: the "
+                      "controller's strategy, plant.v_start following the design unless set)"),
     "step": (float, "communication step h [s]"),
     "tolerance": (float, "event-time tolerance [s]"),
     "event_location": (bool, "on: locate events; off: a plain fixed-step master"),
-    "latency": (float, "detection latency [s]: the connection into the latency input (default controller.Fc) "
-                       "delivers its value that much later"),
+    "latency": (float, "detection latency [s]: the connection into the latency input (Settings.latency_input, "
+                       "or the source's default) delivers its value that much later"),
 }
 ENGINE_COLUMNS = {"do_steps": int, "wall_time": float, "status": str, "message": str}
 SAMPLERS = ("sobol", "lhs", "halton", "random")
@@ -232,50 +234,28 @@ def scenario_values(axes: Iterable[Axis], samples: Samples | None = None) -> lis
 # --- the system each scenario runs ----------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class ApproachAndTouchSource:
-    """``harness.scenario.approach_and_touch_system`` with fixed ``start_values`` under every scenario."""
-
-    strategy: int = 4
-    start_values: dict = field(default_factory=dict)
-    plant_fmu: str | None = None
-    controller_fmu: str | None = None
-
-    def system(self, start_values: dict, strategy: int | None) -> System:
-        from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
-
-        return approach_and_touch_system(self.strategy if strategy is None else strategy,
-                                         {**self.start_values, **start_values},
-                                         self.plant_fmu or PLANT_FMU, self.controller_fmu or CONTROLLER_FMU)
-
-    def describe(self) -> dict:
-        return {"kind": "approach-and-touch", **asdict(self)}
-
-
-@dataclass(frozen=True)
 class SystemSource:
-    """A loaded system (e.g. from an SSP file, its FMUs extracted where every worker can read them), as
-    ``harness.ssp.ssp_system`` applies start values and a strategy to it."""
+    """A loaded system (e.g. from an SSP file, its FMUs extracted where every worker can read them) with
+    ``start_values`` under every scenario's own.  A source's ``system(start_values, strategy)`` gives the
+    system of one scenario; ``strategy`` is the value of the ``strategy`` axis, which only an application's
+    source gives a meaning (``harness.scenario_sweep``): this one refuses it."""
 
     base: System
     start_values: dict = field(default_factory=dict)
-    strategy: int | None = None
     label: str = ""
+    default_latency_input: str | None = None  # the input ``latency`` delays unless Settings names one
 
     def system(self, start_values: dict, strategy: int | None) -> System:
-        from harness.master import ParameterBinding
-        from harness.ssp import with_start_values
+        from harness.cosim.ssp import with_start_values
 
-        values = {**self.start_values, **start_values}
-        chosen = self.strategy if strategy is None else strategy
-        bindings = []
-        if chosen is not None:
-            values["controller.strategy"] = chosen
-            if "plant.v_start" not in values:
-                bindings.append(ParameterBinding("controller.v_approach", "plant.v_start"))
-        return with_start_values(self.base, values, bindings)
+        if strategy is not None:
+            raise SweepSpecError(f"strategy = {strategy!r}: this system has no strategy option; allowed: "
+                                 "instance.variable names and the master options step, tolerance, "
+                                 "event_location, latency")
+        return with_start_values(self.base, {**self.start_values, **start_values})
 
     def describe(self) -> dict:
-        return {"kind": "system", "label": self.label, "start_values": self.start_values, "strategy": self.strategy}
+        return {"kind": "system", "label": self.label, "start_values": self.start_values}
 
 
 @dataclass(frozen=True)
@@ -286,19 +266,28 @@ class Settings:
     tolerance: float = 1e-10
     event_location: bool = True
     latency: float = 0.0
-    latency_input: str = "controller.Fc"
+    latency_input: str | None = None  # None: the source's default_latency_input
+
+
+def latency_input_of(source, settings: Settings) -> str | None:
+    """The input whose connection ``latency`` delays: the settings', else the source's default."""
+    return settings.latency_input or getattr(source, "default_latency_input", None)
 
 
 def simulate_scenario(source, settings: Settings, values: dict):
     """The master and result of one scenario (what a single ``Master.simulate`` run of it gives)."""
-    from harness.sweep_delay import DelayedInputMaster
+    from harness.cosim.delay import DelayedInputMaster
 
     start_values = {k: v for k, v in values.items() if "." in k and not k.endswith(" (rel)")}
     option = {name: values.get(name, getattr(settings, name)) for name in MASTER_OPTIONS if name != "strategy"}
     system = source.system(start_values, values.get("strategy"))
     kwargs = {"step": option["step"], "tolerance": option["tolerance"], "fixed_step": not option["event_location"]}
     if option["latency"] > 0:
-        master = DelayedInputMaster(system, delays={settings.latency_input: option["latency"]}, **kwargs)
+        latency_input = latency_input_of(source, settings)
+        if latency_input is None:
+            raise SweepSpecError(f"latency = {option['latency']!r} s but no latency input: name the input whose "
+                                 "connection it delays (Settings.latency_input, --latency-input)")
+        master = DelayedInputMaster(system, delays={latency_input: option["latency"]}, **kwargs)
     else:
         master = Master(system, **kwargs)
     return master.simulate(settings.start_time, settings.stop_time)
@@ -564,14 +553,15 @@ def write_parquet(result: SweepResult, path: Path) -> bool:
 
 # --- checking names against the FMUs ---------------------------------------------------------------------
 
-def check_names(source, names: Iterable[str], latency_input: str) -> None:
-    """Every ``instance.variable`` must be a parameter or input of that instance's FMU."""
+def check_names(source, names: Iterable[str], latency_input: str | None) -> None:
+    """Every ``instance.variable`` must be a parameter or input of that instance's FMU, and the latency input
+    (if any) the target of a connection."""
     from fmpy import read_model_description
 
     system = source.system({}, None)
     instances = {i.name: i for i in system.instances}
     variables = {}
-    for name in [*names, latency_input]:
+    for name in [*names, *([latency_input] if latency_input else [])]:
         if name in MASTER_OPTIONS:
             continue
         instance, _, variable = name.partition(".")
@@ -588,7 +578,7 @@ def check_names(source, names: Iterable[str], latency_input: str) -> None:
             hint = f" (close: {', '.join(f'{instance}.{c}' for c in close)})" if close else ""
             raise SweepSpecError(f"cannot vary {name!r}: {instance} has no parameter or input {variable!r}{hint}; "
                                  f"allowed: {', '.join(f'{instance}.{n}' for n in settable)}")
-    if latency_input not in {c.target for c in system.connections}:
+    if latency_input is not None and latency_input not in {c.target for c in system.connections}:
         raise SweepSpecError(f"latency input {latency_input!r} is not the target of a connection; allowed: "
                              f"{', '.join(sorted(c.target for c in system.connections))}")
 
@@ -635,7 +625,7 @@ def sweep(source, values: list[dict], measure, settings: Settings = Settings(), 
 
     started = time.perf_counter()
     varied = list(dict.fromkeys(k for v in values for k in v))
-    check_names(source, [n for n in varied if not n.endswith(" (rel)")], settings.latency_input)
+    check_names(source, [n for n in varied if not n.endswith(" (rel)")], latency_input_of(source, settings))
     kinds = {}
     for name in varied:
         base = name[:-6] if name.endswith(" (rel)") else name

@@ -8,7 +8,7 @@ from c_fmus import MODELS, bounce_times
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from harness.master import Connection, EventIndicator, Instance, Master, System
+from harness.cosim.master import Connection, EventIndicator, Instance, Master, System
 
 
 @pytest.mark.parametrize("name", [*MODELS, "BouncingBallNoRollback"])
@@ -83,7 +83,7 @@ def test_an_fmu_that_ends_the_simulation_ends_it_cleanly_as_in_fmpy(c_fmus):
 
 def test_a_discard_without_terminated_is_an_error_naming_the_fmu(tmp_path, c_fmus):
     """The same FMU whose status function says 'not terminated' (a PythonFMU-style refusal): an error."""
-    from harness.master import MasterError, _Slave
+    from harness.cosim.master import MasterError, _Slave
 
     system = System([Instance("counter", c_fmus["Counter"], {"limit": 2})])
     original = _Slave.asks_to_terminate
@@ -98,7 +98,7 @@ def test_a_discard_without_terminated_is_an_error_naming_the_fmu(tmp_path, c_fmu
 def test_every_fmi_type_is_set_connected_recorded_and_written(c_fmus, tmp_path):
     """Real, Integer, Enumeration, Boolean and String: start values set, outputs connected to inputs of a second
     instance, recorded, and written by results_io."""
-    from harness.results_io import column_types, read_csv_rows, write_csv
+    from harness.cosim.results_io import column_types, read_csv_rows, write_csv
 
     starts = {"r_in": 2.5, "i_in": 7, "e_in": 2, "b_in": True, "s_in": 'a "quoted", text'}
     pairs = [("r_out", "r_in"), ("i_out", "i_in"), ("e_out", "e_in"), ("b_out", "b_in"), ("s_out", "s_in")]
@@ -119,7 +119,7 @@ def test_every_fmi_type_is_set_connected_recorded_and_written(c_fmus, tmp_path):
 
 
 def test_a_variable_that_cannot_be_set_is_named_with_those_that_can(c_fmus):
-    from harness.master import StartValueError
+    from harness.cosim.master import StartValueError
 
     system = System([Instance("ball", c_fmus["BouncingBall"], {"v": 1.0})])
     with pytest.raises(StartValueError, match=r"ball\.v is an output .* cannot be set; settable variables of "
@@ -128,7 +128,7 @@ def test_a_variable_that_cannot_be_set_is_named_with_those_that_can(c_fmus):
 
 
 def test_a_string_cannot_be_an_event_indicator(c_fmus):
-    from harness.master import MasterError
+    from harness.cosim.master import MasterError
 
     system = System([Instance("types", c_fmus["AllTypes"])], indicators=[EventIndicator("types.s_out")])
     with pytest.raises(MasterError, match=r"types\.s_out is a String and cannot be an event indicator"):

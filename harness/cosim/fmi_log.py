@@ -31,7 +31,7 @@ class FmiLog:
     """The messages of one co-simulation: ``self.messages``, in the order the FMUs logged them.
 
     ``callbacks`` is an fmi2CallbackFunctions that logs here; keep this object alive as long as any FMU
-    instance created with it.  Instances that outlive one co-simulation (``harness.fmu_cache``) log through
+    instance created with it.  Instances that outlive one co-simulation (``harness.cosim.fmu_cache``) log through
     a ``LogRelay`` of their own instead, pointed at the current FmiLog.
     """
 

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from pythonfmu import FmuBuilder
 
-from harness import events
-from harness.master import Connection, EventIndicator, Instance, Master, MasterError, System
+from harness.cosim import events
+from harness.cosim.master import Connection, EventIndicator, Instance, Master, MasterError, System
 
-TEST_FMUS = Path(__file__).parent / "fmus"
+TEST_FMUS = Path(__file__).resolve().parents[1] / "fmus"
 
 
 @pytest.fixture(scope="session")

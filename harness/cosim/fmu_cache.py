@@ -52,8 +52,8 @@ from pathlib import Path
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from harness.archive import extract_archive
-from harness.fmi_log import FmiLog, LogRelay
+from harness.cosim.archive import extract_archive
+from harness.cosim.fmi_log import FmiLog, LogRelay
 
 RACY_SECONDS = 2.0
 MAX_IDLE_PER_NAME = 4  # more idle instances of one FMU and name than this are freed when given back
@@ -68,7 +68,7 @@ class FmuLoadError(RuntimeError):
 
 
 def extract_fmu(path: Path, destination: Path) -> None:
-    """The one place where an FMU archive is unpacked: untrusted, with every check of ``harness.archive``."""
+    """The one place where an FMU archive is unpacked: untrusted, with every check of ``harness.cosim.archive``."""
     extract_archive(path, destination, kind="FMU")
 
 

@@ -51,8 +51,8 @@ from fmpy.fmi2 import (
     fmi2Warning,
 )
 
-from harness import events, fmu_cache
-from harness.fmi_log import FmiLog
+from harness.cosim import events, fmu_cache
+from harness.cosim.fmi_log import FmiLog
 
 # Every PythonFMU FMU ships a copy of pythonfmu in its resources/ and imports it by that name when it is
 # instantiated. Importing the installed package first makes every FMU in this process use it, and keeps

@@ -9,11 +9,8 @@ import signal
 
 import pytest
 
-from harness.master import Master
-from harness.outcomes import contact_outcomes
-from harness.scenario import approach_and_touch_system
-from harness.sweep import (
-    ApproachAndTouchSource,
+from harness.cosim.master import Master
+from harness.cosim.sweep import (
     Settings,
     make_chunks,
     parse_vary,
@@ -21,6 +18,9 @@ from harness.sweep import (
     scenario_values,
     sweep,
 )
+from harness.outcomes import contact_outcomes
+from harness.scenario import approach_and_touch_system
+from harness.scenario_sweep import ApproachAndTouchSource
 
 OUTCOMES = [*contact_outcomes.columns, "do_steps", "status", "message"]  # wall_time is a measurement
 

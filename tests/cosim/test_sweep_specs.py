@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.sweep import (
+from harness.cosim.sweep import (
     Samples,
     SweepSpecError,
     parse_sample,
@@ -18,7 +18,7 @@ from harness.sweep import (
     scenario_values,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_grid_includes_both_ends_and_has_count_values():

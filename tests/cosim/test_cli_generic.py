@@ -19,7 +19,7 @@ from c_fmus import BALL_G as G
 from c_fmus import BALL_H0 as H0
 from c_fmus import bounce_times
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def run_cli(*args, cwd):
@@ -92,8 +92,8 @@ def test_event_specs_direction_and_level(fmus, tmp_path, spec, direction, level)
 
 
 def test_an_ssp_of_another_system_with_an_event_from_the_command_line(fmus, tmp_path):
-    from harness.master import Connection, EventIndicator, Instance, System
-    from harness.ssp import write_ssp
+    from harness.cosim.master import Connection, EventIndicator, Instance, System
+    from harness.cosim.ssp import write_ssp
 
     ssp = write_ssp(tmp_path / "chain.ssp", System(
         [Instance("ramp", fmus["Ramp"]), Instance("gain", fmus["Gain"], {"k": 3.0})],
@@ -226,7 +226,7 @@ def test_fmi_logging_prints_the_messages_with_status_ok(tmp_path):
 
 @pytest.mark.parametrize("command", [["simulate", "--version"], ["--version"]])
 def test_version(tmp_path, command):
-    from harness.results_io import project_version
+    from harness.cosim.results_io import project_version
 
     done = run_cli(*command, cwd=tmp_path)
     text = (ROOT / "pyproject.toml").read_text()

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import bisect
 
-from harness.master import Master, time_epsilon
+from harness.cosim.master import Master, time_epsilon
 
 
 class _DelayLine:

@@ -1,4 +1,4 @@
-"""One loaded library per FMU file per process (harness.fmu_cache): reuse that changes no result, a changed file
+"""One loaded library per FMU file per process (harness.cosim.fmu_cache): reuse that changes no result, a changed file
 that is loaded anew, instances that log to the Master using them, and flat memory over many runs."""
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from pythonfmu import FmuBuilder
 
-from harness import fmu_cache
-from harness.master import Instance, Master, MasterError, System
+from harness.cosim import fmu_cache
+from harness.cosim.master import Instance, Master, MasterError, System
 from harness.scenario import approach_and_touch_system
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 CONSTANT_SLAVE = '''
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Real
@@ -147,8 +147,8 @@ def test_the_memcheck_growth_figure_is_relative_per_thousand_runs():
 
 def test_the_registry_folder_is_removed_at_exit(tmp_path):
     script = textwrap.dedent("""
-        from harness import fmu_cache
-        from harness.master import Master
+        from harness.cosim import fmu_cache
+        from harness.cosim.master import Master
         from harness.scenario import approach_and_touch_system
         Master(approach_and_touch_system(4), step=1e-2).simulate(0.0, 0.1)
         print(fmu_cache._registry.root)
@@ -163,7 +163,7 @@ def test_the_registry_folder_is_removed_at_exit(tmp_path):
 
 
 def test_folders_left_by_ended_processes_are_removed_and_those_of_live_ones_kept(tmp_path):
-    from harness.fmu_cache import FOLDER_PREFIX, OWNER_FILE, _process_identity
+    from harness.cosim.fmu_cache import FOLDER_PREFIX, OWNER_FILE, _process_identity
 
     boot, namespace, _, _ = _process_identity(os.getpid()).split()
     ended = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
@@ -175,7 +175,7 @@ def test_folders_left_by_ended_processes_are_removed_and_those_of_live_ones_kept
                           (other_namespace, f"{boot} 1 {ended} 1")):
         folder.mkdir()
         (folder / OWNER_FILE).write_text(owner)
-    script = "from harness import fmu_cache; fmu_cache.load('dist/ContactPlant.fmu')"
+    script = "from harness.cosim import fmu_cache; fmu_cache.load('dist/ContactPlant.fmu')"
     environment = {**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(tmp_path)}
     done = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=environment, capture_output=True,
                           text=True, timeout=120)

@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.outputs import write_text
+from harness.cosim.outputs import write_text
 
 STATS_SCHEMA_VERSION = 1
 UNITS_SCHEMA_VERSION = 1
@@ -299,7 +299,7 @@ def project_version() -> str | None:
     installed = _distribution_version(PROJECT)
     if installed is not None:
         return installed
-    pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
+    pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
     try:
         text = pyproject.read_text(encoding="utf-8")
     except OSError:

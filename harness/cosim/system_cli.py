@@ -9,7 +9,7 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
-from harness.master import Connection, EventIndicator, Instance, System, settable
+from harness.cosim.master import Connection, EventIndicator, Instance, System, settable
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 EVENT_SYNTAX = "INSTANCE.VAR[:rising|falling][@LEVEL]"

@@ -16,10 +16,11 @@ import pytest
 
 pytest.importorskip("distributed")
 
+from harness.cosim.sweep import Settings, parse_vary, scenario_values, sweep  # noqa: E402
 from harness.outcomes import contact_outcomes  # noqa: E402
-from harness.sweep import ApproachAndTouchSource, Settings, parse_vary, scenario_values, sweep  # noqa: E402
+from harness.scenario_sweep import ApproachAndTouchSource  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 OUTCOMES = [*contact_outcomes.columns, "do_steps", "status", "message"]
 DASK = shutil.which("dask", path=str(Path(sys.executable).parent)) or shutil.which("dask")
 

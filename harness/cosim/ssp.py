@@ -1,9 +1,9 @@
-"""The approach-and-touch system as an SSP 1.0 package (``.ssp``), and an SSP reader for the master.
+"""A master's ``System`` as an SSP 1.0 package (``.ssp``), and an SSP reader for the master.
 
 An ``.ssp`` is a zip holding ``SystemStructure.ssd`` (the system: components, their connectors, the
 connections, parameter values, a default experiment) and the FMUs under ``resources/``.  The same file runs
 in FMPy (``fmpy.ssp.simulation.simulate_ssp``), OSP libcosim (``libcosimpy``), ecos (``ecospy``) and in
-this project's master (``python -m harness simulate --ssp FILE``).  What is written, and why:
+this project's master (``python -m harness.cosim simulate --ssp FILE``).  What is written, and why:
 
 * one component per FMU instance, ``source="resources/<file>.fmu"``, with a connector for every input and
   output of the FMU (type and unit from its modelDescription; the units are declared in ``ssd:Units``);
@@ -18,8 +18,8 @@ this project's master (``python -m harness simulate --ssp FILE``).  What is writ
   time-event sources of the master's ``System``; other tools ignore it.
 
 The SSP has no way to say "this parameter takes that FMU's calculated parameter" (the master's
-``ParameterBinding``, ``controller.v_approach -> plant.v_start``): the writer refuses such a system, and
-``approach_and_touch_ssp`` writes ``plant.v_start`` as the number the controller will calculate.  Every
+``ParameterBinding``, e.g. ``controller.v_approach -> plant.v_start``): the writer refuses such a system
+(``harness.scenario_ssp`` writes ``plant.v_start`` as the number the controller will calculate).  Every
 namespace is declared on the root element (libcosim reads the XML without namespace processing: the
 prefixes ``ssd``, ``ssc``, ``ssv`` and ``osp`` must be spelled exactly so, and an ``xmlns`` attribute on an
 inner element would be taken for a child).  The zip is deterministic (fixed entry dates): the same FMUs
@@ -39,9 +39,9 @@ from pathlib import Path, PurePosixPath
 from fmpy import read_model_description
 from lxml import etree
 
-from harness.archive import ArchiveError, Limits, SafeArchive, normalised_name
-from harness.master import Connection, EventIndicator, Instance, ParameterBinding, System
-from harness.outputs import atomic_path
+from harness.cosim.archive import ArchiveError, Limits, SafeArchive, normalised_name
+from harness.cosim.master import Connection, EventIndicator, Instance, ParameterBinding, System
+from harness.cosim.outputs import atomic_path
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -49,23 +49,13 @@ SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 MASTER = "urn:approach-and-touch-fmu:master"
 NSMAP = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "osp": OSP, "master": MASTER}
-ANNOTATION_TYPE = "approach-and-touch-fmu.master"  # events for harness.master; other tools skip it
+ANNOTATION_TYPE = "approach-and-touch-fmu.master"  # events for harness.cosim.master; other tools skip it
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
 
 SSD_NAME = "SystemStructure.ssd"
-DIST = Path(__file__).resolve().parent.parent / "dist"
-SSP_FILE = DIST / "ApproachAndTouch.ssp"
 DEFAULT_STEP = 1e-4  # the fixed communication step written for fixed-step masters [s]
 DEFAULT_STOP_TIME = 1.0
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
-
-#: The paper's values (Figs. 3-6), written explicitly for both FMUs (they are also the FMUs' defaults).
-PAPER_START_VALUES = {
-    "plant.m": 1.0, "plant.k": 100.0, "plant.c": 2.0, "plant.delta": 0.1, "plant.x1_start": 0.0,
-    "plant.x2_start": 0.0,
-    "controller.m": 1.0, "controller.k": 100.0, "controller.c": 2.0, "controller.Fd": 5.0, "controller.Qm": 10.0,
-}
-
 
 class SspError(ValueError):
     """An SSP file this module cannot write or read, with the reason."""
@@ -110,7 +100,7 @@ def _typed_value(variable, value):
     raise SspError(f"{variable.name}: type {variable.type} is not supported")
 
 
-def system_structure(system: System, experiment: Experiment = Experiment(), name: str = "ApproachAndTouch",
+def system_structure(system: System, experiment: Experiment = Experiment(), name: str = "System",
                      parameter_set: str = "default", description: str | None = None,
                      more_parameter_sets: dict[str, dict[str, dict]] | None = None) -> tuple[bytes, dict]:
     """The SystemStructure.ssd text of ``system`` and the FMUs to ship: ``{"resources/X.fmu": Path}``.
@@ -123,7 +113,7 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
     root = etree.Element(_q(SSD, "SystemStructureDescription"), nsmap=NSMAP)
     root.set("version", "1.0")
     root.set("name", name)
-    root.set("generationTool", "approach-and-touch-fmu harness.ssp")
+    root.set("generationTool", "approach-and-touch-fmu harness.cosim.ssp")
     system_node = etree.SubElement(root, _q(SSD, "System"), name=name)
     if description:
         system_node.set("description", description)
@@ -245,57 +235,6 @@ def write_ssp(path: Path | str, system: System, experiment: Experiment = Experim
             entry.external_attr = 0o644 << 16
             archive.writestr(entry, Path(fmu).read_bytes())
     return path
-
-
-def approach_and_touch_start_values(strategy: int = 4, start_values: dict | None = None) -> dict[str, float]:
-    """The paper's values for ``strategy`` with ``plant.v_start`` set to the controller's design v_approach
-    (what the master's parameter binding would copy at initialization), unless ``start_values`` sets it."""
-    from harness.design import DEFAULTS, design
-
-    values = {**PAPER_START_VALUES, "controller.strategy": int(strategy), **(start_values or {})}
-    if "plant.v_start" not in values:
-        if values["controller.strategy"] == 0:
-            v_start = 0.0  # strategy 0 has no design; the controller reports v_approach = 0
-        else:
-            model = {name: float(values.get(f"controller.{name}", default)) for name, default in DEFAULTS.items()}
-            v_start = design(values["controller.strategy"], **model).v_approach
-        values["plant.v_start"] = v_start
-    return values
-
-
-def approach_and_touch_ssp(path: Path | str = SSP_FILE, strategy: int = 4, start_values: dict | None = None,
-                           plant_fmu: Path | str | None = None, controller_fmu: Path | str | None = None,
-                           experiment: Experiment = Experiment(), fixed_step: float | None = None) -> Path:
-    """Write the approach-and-touch system (harness.scenario) for ``strategy`` as an .ssp.
-
-    ``plant.v_start`` is the controller's design approach velocity, written as a number (see the module
-    docstring); the parameter set is named ``strategy<N>``.  With ``fixed_step`` (h), a second set
-    ``strategy<N>_fixed_step`` follows it: the same values with the controller designing for force changes up
-    to ``harness.design.jacobi_max_delay(h)`` late (what a fixed-step host of step <= h adds) and
-    ``plant.v_start`` its approach velocity.  The FMUs default to those of dist/.
-    """
-    from harness.design import DEFAULTS, Uncertainty, jacobi_max_delay, robust_design
-    from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
-
-    values = approach_and_touch_start_values(strategy, start_values)
-    system = approach_and_touch_system(strategy, values, plant_fmu or PLANT_FMU, controller_fmu or CONTROLLER_FMU)
-    description = (f"Approach-and-touch (ContactPlant + BangBangController), strategy {strategy}, "
-                   f"approach at v_start = {values['plant.v_start']!r} m/s")
-    more = {}
-    if fixed_step is not None:
-        model = {name: float(values.get(f"controller.{name}", default)) for name, default in DEFAULTS.items()}
-        max_delay = jacobi_max_delay(fixed_step)
-        robust = robust_design(strategy, **model, uncertainty=Uncertainty(max_delay=max_delay))
-        if not robust.feasible:
-            raise SspError(f"no {strategy}-step design for a fixed step of {fixed_step!r} s: {robust.reason}")
-        late = {**values, "controller.max_delay": max_delay, "plant.v_start": robust.v_approach}
-        more[f"strategy{strategy}_fixed_step"] = {
-            instance.name: {key.partition(".")[2]: value for key, value in late.items()
-                            if key.partition(".")[0] == instance.name} for instance in system.instances}
-        description += (f"; parameter set strategy{strategy}_fixed_step: for fixed-step hosts with a step up to "
-                        f"{fixed_step!r} s, v_start = {robust.v_approach!r} m/s")
-    return write_ssp(path, system, experiment, name="ApproachAndTouch", parameter_set=f"strategy{strategy}",
-                     description=description, more_parameter_sets=more)
 
 
 # --- validation and reading ----------------------------------------------------------------------------
@@ -525,7 +464,7 @@ def _chosen(sets: list[tuple[str, dict]], name: str | None, where: str) -> dict:
 
 def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: bool = True,
              limits: Limits | None = None, parameter_set: str | None = None) -> SspSystem:
-    """Read an .ssp into a ``harness.master.System``.
+    """Read an .ssp into a ``harness.cosim.master.System``.
 
     Components become instances (their FMUs extracted into ``extract_to``, by default a temporary folder
     removed by an atexit handler), connections become connections, the parameter bindings of the components
@@ -536,7 +475,7 @@ def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: b
     components, inline or ``.ssv`` parameter sets; not supported (an ``SspError`` says so): nested
     systems, system connectors, parameter mappings, connection transformations.
 
-    The file is untrusted: it is read through ``harness.archive`` (names checked, sizes limited by
+    The file is untrusted: it is read through ``harness.cosim.archive`` (names checked, sizes limited by
     ``limits``, by default ``Limits.from_environment()``), its XML is parsed without DTDs or network, every
     component name is checked (``check_component_name``) before anything is written, and each FMU is
     written only to ``<folder>/<component>/<file name>``, inside the folder.  Every problem is an
@@ -646,22 +585,10 @@ def _read(archive: SafeArchive, path: Path, folder: Path, validate: bool, parame
     return SspSystem(system, experiment, root.get("name"), list(dict.fromkeys(set_names)), folder)
 
 
-def ssp_system(path: Path | str, start_values: dict[str, float] | None = None, strategy: int | None = None,
+def ssp_system(path: Path | str, start_values: dict[str, float] | None = None,
                extract_to: Path | str | None = None) -> System:
-    """The ``System`` of an .ssp, with ``start_values`` (``instance.variable`` names) applied on top.
-
-    ``strategy`` (for the approach-and-touch system) sets ``controller.strategy`` and, unless
-    ``start_values`` sets ``plant.v_start``, replaces the file's ``plant.v_start`` by the master's binding
-    ``controller.v_approach -> plant.v_start``, as ``harness.scenario`` does.
-    """
-    system = load_ssp(path, extract_to).system
-    values = dict(start_values or {})
-    bindings = []
-    if strategy is not None:
-        values["controller.strategy"] = strategy
-        if "plant.v_start" not in values:
-            bindings.append(ParameterBinding("controller.v_approach", "plant.v_start"))
-    return with_start_values(system, values, bindings)
+    """The ``System`` of an .ssp, with ``start_values`` (``instance.variable`` names) applied on top."""
+    return with_start_values(load_ssp(path, extract_to).system, dict(start_values or {}))
 
 
 def with_start_values(system: System, start_values: dict, bindings: list[ParameterBinding] = ()) -> System:

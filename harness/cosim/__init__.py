@@ -1,0 +1,16 @@
+"""The generic FMI 2.0 co-simulation engine: it knows nothing of the approach-and-touch application.
+
+* ``master`` — the event-locating master (``Master``, ``System`` and its parts, ``SimulationResult``);
+* ``events`` — zero-crossing detection and bracketed event location, as small pure functions;
+* ``delay`` — a master whose chosen connections deliver their values late (a transport delay);
+* ``fmu_cache`` — one loaded library per FMU file per process, instances reused with fmi2Reset;
+* ``fmi_log`` — the FMUs' log messages, per instance;
+* ``archive`` — untrusted zip archives (FMUs, SSPs) unpacked safely;
+* ``ssp`` — a ``System`` as an SSP 1.0 file, and SSP files read into a ``System``;
+* ``sweep`` — parameter sweeps over many co-simulations (process pool or Dask), the outcome table;
+* ``compare`` — a result against a reference trace: tubes around the signals, event times;
+* ``results_io``, ``outputs``, ``plots`` — CSV (FMI cross-check layout), units, statistics JSON, atomic
+  writes, a generic figure;
+* ``system_cli``, ``cli_util`` — the command-line description of any system (``--fmu``, ``--connect``,
+  ``--event``, ...), and ``python -m harness.cosim simulate`` for any system.
+"""
