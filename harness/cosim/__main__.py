@@ -18,7 +18,9 @@ def main(argv: list[str] | None = None) -> int:
     simulate_cli.register_cli(commands)
     for subparser in commands.choices.values():
         subparser.description = plain(subparser.description)
-    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    args, unknown = parser.parse_known_args(sys.argv[1:] if argv is None else argv)
+    if unknown:  # the command's usage, not the top level's
+        commands.choices[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
         return int(args.func(args, commands.choices[args.command]) or 0)
     except BrokenPipeError:  # the reader went away (``| head``): stop quietly

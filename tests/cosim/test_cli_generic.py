@@ -22,9 +22,25 @@ from c_fmus import bounce_times
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def run_cli(*args, cwd):
+def run_cli(*args, cwd, module="harness"):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "harness", *args], cwd=cwd, capture_output=True, text=True, env=env)
+    return subprocess.run([sys.executable, "-m", module, *args], cwd=cwd, capture_output=True, text=True, env=env)
+
+
+def test_the_engines_own_command_runs_any_system_and_has_none_built_in(fmus, tmp_path):
+    """``python -m harness.cosim simulate`` (the engine alone) writes what ``python -m harness simulate`` writes
+    for the same system, and without --fmu or --ssp says how to give one."""
+    chain = ["simulate", "--fmu", str(fmus["Ramp"]), "--fmu", f"g1={fmus['Gain']}", "--connect", "Ramp.y", "g1.u",
+             "--stop-time", "0.2", "--no-plot"]
+    engine = run_cli(*chain, "--output", str(tmp_path / "engine.csv"), cwd=tmp_path, module="harness.cosim")
+    application = run_cli(*chain, "--output", str(tmp_path / "app.csv"), cwd=tmp_path)
+    assert engine.returncode == application.returncode == 0, engine.stderr + application.stderr
+    assert (tmp_path / "engine.csv").read_bytes() == (tmp_path / "app.csv").read_bytes()
+    nothing = run_cli("simulate", "--no-plot", cwd=tmp_path, module="harness.cosim")
+    assert nothing.returncode == 2 and "no system: give one with --fmu" in nothing.stderr
+    assert not (tmp_path / "results").exists()
+    foreign = run_cli("simulate", "--strategy", "2", cwd=tmp_path, module="harness.cosim")
+    assert foreign.returncode == 2 and "simulate: error: unrecognized arguments: --strategy 2" in foreign.stderr
 
 
 @pytest.fixture
