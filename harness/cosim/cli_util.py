@@ -53,37 +53,25 @@ class VersionAction(argparse.Action):
         parser.exit()
 
 
-def positive_float(text: str) -> float:
-    """An argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number > 0")
-    return value
+def number_type(kind: type, allowed, requirement: str):
+    """An argparse type: ``kind(text)`` for which ``allowed(value)`` holds, else an error naming the text and
+    ``requirement``."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a {'whole number' if kind is int else 'number'}") from None
+        if not allowed(value):
+            raise argparse.ArgumentTypeError(f"{text!r}: must be {requirement}")
+        return value
+
+    return parse
 
 
-def finite_float(text: str) -> float:
-    """An argparse type: a finite number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
-    return value
-
-
-def positive_int(text: str) -> int:
-    """An argparse type: a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: must be >= 1")
-    return value
+positive_float = number_type(float, lambda value: math.isfinite(value) and value > 0, "a finite number > 0")
+finite_float = number_type(float, math.isfinite, "a finite number")
+positive_int = number_type(int, lambda value: value >= 1, ">= 1")
 
 
 def plain(docstring: str | None) -> str | None:
