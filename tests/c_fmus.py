@@ -23,7 +23,7 @@ HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
 class Var:
     name: str
     type: str  # Real, Integer, Enumeration, Boolean, String
-    causality: str  # parameter, input, output
+    causality: str  # parameter, input, output, local
     vr: int
     start: object = None
     depends_on: tuple[str, ...] = ()  # outputs: the inputs they depend on directly
@@ -37,6 +37,7 @@ MODELS: dict[str, list[Var]] = {
     "Gain": [Var("u", "Real", "input", 0, 0.0), Var("y", "Real", "output", 1, depends_on=("u",)),
              Var("k", "Real", "parameter", 2, 2.0)],
     "Ramp": [Var("y", "Real", "output", 0)],
+    "Probe": [Var("u", "Real", "input", 0, 0.0), Var("y", "Real", "output", 1), Var("z", "Real", "local", 2)],
     "AllTypes": [Var("r_in", "Real", "input", 0, 0.0), Var("r_out", "Real", "output", 1),
                  Var("i_in", "Integer", "input", 0, 0), Var("i_out", "Integer", "output", 1),
                  Var("e_in", "Enumeration", "input", 2, 1), Var("e_out", "Enumeration", "output", 3),

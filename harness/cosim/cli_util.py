@@ -7,12 +7,13 @@ import math
 
 
 def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None = None,
-                       booleans: bool = False) -> dict[str, float]:
+                       booleans: bool = False, texts: bool = False) -> dict[str, float]:
     """Turn ``["m", "1", "k", "100"]`` into ``{"m": 1.0, "k": 100.0}``.
 
     ``allowed`` maps the accepted names to a short description; an unknown name, a missing value or a
     value that is not a finite number raises ``argparse.ArgumentTypeError`` naming it.  With ``booleans``
-    the words ``true`` and ``false`` are accepted too (as True and False).
+    the words ``true`` and ``false`` are accepted too (as True and False); with ``texts`` a value that is not a
+    number is kept as its text (for a String variable; the master refuses it for any other).
     """
     tokens = tokens or []
     if len(tokens) % 2:
@@ -30,6 +31,9 @@ def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None 
         try:
             value = float(text)
         except ValueError:
+            if texts:
+                values[name] = text
+                continue
             raise argparse.ArgumentTypeError(
                 f"start value {name}={text!r} is not a number"
             ) from None

@@ -247,7 +247,16 @@ def settable(variable) -> bool:
     return variable.causality in ("parameter", "input") or variable.initial in ("exact", "approx")
 
 
-def _article(word: str) -> str:
+def connectable(variable) -> bool:
+    """Whether a connection may set ``variable`` between steps: an input, or a tunable parameter (FMI 2.0
+    lets a master set nothing else after initialization)."""
+    return variable.causality == "input" or (variable.causality == "parameter" and variable.variability == "tunable")
+
+
+INDICATOR_TYPES = ("Real", "Integer", "Enumeration", "Boolean")  # what an event indicator may be
+
+
+def article(word: str) -> str:
     return "an" if word[:1] in "aeiou" else "a"
 
 
@@ -322,11 +331,13 @@ class _Slave:
         if unsupported:
             self.close()
             raise MasterError(f"{self.name}: outputs of type {', '.join(unsupported)} are not supported")
-        # What the master reads once after every exchange: the outputs (recorded), then any other variable it
-        # watches (an indicator that is a local, ...).  ``values`` is filled in place by ``read_values``.
+        # What the master reads once per exchange: the outputs (recorded; ``read_values``, in the order of
+        # feedthrough), then any other variable it watches (an indicator that is a local: ``read_others``, after
+        # every input is set, as FMI declares no dependencies for them).  Both fill ``values`` in place.
         self.observed = list(self.outputs)
+        self._with_outputs: set[int] = set(range(len(self.outputs)))  # other positions read with the outputs
         self.values: list = []
-        self.read_values = self._make_values_reader()
+        self._make_readers()
         self.do_step = self._make_do_step()
         self.save_state, self.restore_state, self.free_state = self._make_state_calls()
 
@@ -416,6 +427,8 @@ class _Slave:
             get, refs = self._typed_get(v.type), [v.valueReference]
             if v.type == "Boolean":
                 return lambda: bool(get(refs)[0])
+            if v.type == "String":  # FMPy's getString gives bytes
+                return lambda: (get(refs)[0] or b"").decode("utf-8")
             return lambda: get(refs)[0]
         function, ctype = self._GET[v.type]
         call, ref, value = self._direct(function), (fmi2ValueReference * 1)(v.valueReference), (ctype * 1)()
@@ -455,6 +468,8 @@ class _Slave:
     def _batch_reader(self, kind: str, refs: list[int]):
         if self.profile:
             get = self._typed_get(kind)
+            if kind == "String":  # FMPy's getString gives bytes
+                return lambda: [(text or b"").decode("utf-8") for text in get(refs)]
             return lambda: get(refs)
         function, ctype = self._GET[kind]
         call, n = self._direct(function), len(refs)
@@ -468,24 +483,31 @@ class _Slave:
             return lambda: [(text or b"").decode("utf-8") for text in read()]
         return read
 
-    def observe(self, name: str) -> int:
-        """The position of variable ``name`` in ``values``, added to what ``read_values`` reads if it is not
-        an output."""
-        for position, v in enumerate(self.observed):
-            if v.name == name:
-                return position
-        self.observed.append(self.variable(name))
-        self.read_values = self._make_values_reader()
-        return len(self.observed) - 1
+    def observe(self, name: str, with_outputs: bool = False) -> int:
+        """The position of variable ``name`` in ``values``, added to what is read if it is not an output: with
+        the outputs (``read_values``; a connection's source) or after the exchange (``read_others``)."""
+        position = next((i for i, v in enumerate(self.observed) if v.name == name), None)
+        if position is None:
+            self.observed.append(self.variable(name))
+            position = len(self.observed) - 1
+        if with_outputs:
+            self._with_outputs.add(position)
+        self._make_readers()
+        return position
 
-    def _make_values_reader(self):
-        """A call that reads every observed variable, one FMI call per type, into ``values`` (in place: the
-        master binds the list once) and returns it."""
+    def _make_readers(self) -> None:
+        self.values[:] = [None] * len(self.observed)
+        others = [i for i in range(len(self.observed)) if i not in self._with_outputs]
+        self.read_values = self._values_reader(sorted(self._with_outputs))
+        self.read_others = self._values_reader(others) if others else None
+
+    def _values_reader(self, positions):
+        """A call that reads the observed variables at ``positions``, one FMI call per type, into ``values`` (in
+        place: the master binds the list once) and returns it."""
         positions_of: dict[str, list[int]] = {}
-        for position, v in enumerate(self.observed):
-            positions_of.setdefault(v.type, []).append(position)
+        for position in positions:
+            positions_of.setdefault(self.observed[position].type, []).append(position)
         values = self.values
-        values[:] = [None] * len(self.observed)
         if self.profile:
             batches = [(self._batch_reader(kind, [self.observed[i].valueReference for i in positions]), positions)
                        for kind, positions in positions_of.items()]
@@ -719,8 +741,14 @@ class Master:
         self.indicators = [(self._ref(i.variable, "output"), i) for i in self.system.indicators]
         self.time_sources = [self._ref(name, "output") for name in self.system.time_events]
         self.exchange_order = self._feedthrough_order()
-        for what, refs, allowed in (("an event indicator", [ref for ref, _ in self.indicators],
-                                     ("Real", "Integer", "Enumeration", "Boolean")),
+        for (_, _), (target, variable) in self.connections:
+            declared = target.variable(variable)
+            if not connectable(declared):
+                raise MasterError(
+                    f"a connection into {target.name}.{variable}: it is {article(declared.variability)} "
+                    f"{declared.variability} {declared.causality}, which FMI lets a master set only before the run "
+                    f"(give it as a start value); connections go into inputs and tunable parameters")
+        for what, refs, allowed in (("an event indicator", [ref for ref, _ in self.indicators], INDICATOR_TYPES),
                                     ("a time-event source", self.time_sources, ("Real",)),
                                     ("an event hint", [self._ref(name, "output") for name in self.system.event_hints],
                                      ("Real",))):
@@ -741,6 +769,7 @@ class Master:
                             (self._ref(name, "output") for name in self.system.event_hints)]
         self._exchange_plan = self._plan_exchange()
         self._slave_list = list(self.slaves.values())
+        self._other_reads = [(slave, slave.read_others) for slave in self._slave_list if slave.read_others]
         self._row_parts = [(slave.name, slave.values, len(slave.outputs)) for slave in self._slave_list]
         self.roll_back = not self.fixed_step and bool(self.indicators)
         if self.roll_back:
@@ -770,7 +799,7 @@ class Master:
         names an algebraic loop)."""
         depends_on = {name: set() for name in self.slaves}
         for (source, _), (target, variable) in self.connections:
-            if variable in target.feedthrough_inputs and source is not target:
+            if variable in target.feedthrough_inputs:  # an instance feeding itself through one is a loop too
                 depends_on[target.name].add(source.name)
         order, visiting = [], set()
 
@@ -801,7 +830,8 @@ class Master:
         plan = []
         for name in self._instance_order():
             source = self.slaves[name]
-            transfers = [(source.observe(output), target.writer(variable), f"{target.name}.{variable}")
+            transfers = [(source.observe(output, with_outputs=True), target.writer(variable),
+                          f"{target.name}.{variable}")
                          for (slave, output), (target, variable) in self.exchange_order if slave is source]
             plan.append((source, transfers))
         return plan
@@ -892,7 +922,7 @@ class Master:
                 if not settable(variable):
                     names = sorted(v.name for v in slave.variables.values() if settable(v))
                     raise StartValueError(
-                        f"start value {spec.name}.{name}: {spec.name}.{name} is {_article(variable.causality)} "
+                        f"start value {spec.name}.{name}: {spec.name}.{name} is {article(variable.causality)} "
                         f"{variable.causality} ({variable.variability}) and cannot be set; settable variables of "
                         f"{spec.name!r}: {', '.join(names)}")
                 kind = variable.type
@@ -1013,8 +1043,13 @@ class Master:
 
         start_value = values_at_start[index] if is_real else None
         hints = [when - t for values, position in self._hint_reads if 0.0 < (when := values[position]) - t <= size]
-        lo, hi, _ = events.locate(event_at, 0.0, start_value, size, tracked_value(), self.tolerance,
-                                  guess=min(hints, default=None))
+        try:
+            lo, hi, _ = events.locate(event_at, 0.0, start_value, size, tracked_value(), self.tolerance,
+                                      guess=min(hints, default=None))
+        except MasterError:
+            raise
+        except RuntimeError as error:  # the bracket could not be closed
+            raise MasterError(f"locating the crossing of {first_name} in the step from t = {t!r} s: {error}") from None
         # The left limit (the state at lo), recorded with the event's time; then the very step that was seen
         # to cross (repeating it from the saved states gives the same result bit for bit).
         self._restore_states(saved)
@@ -1023,7 +1058,8 @@ class Master:
             self._exchange()
             self._record(t + hi)
             self._restore_states(saved)
-        else:
+        else:  # the restored state: what was recorded at t, read again (the values hold the last trial's)
+            self._read_values()
             self._record(t + hi)
         self._step_all(t, hi)
         self._exchange()
@@ -1075,10 +1111,29 @@ class Master:
 
     def _exchange(self) -> None:
         self._enter(_EXCHANGE)
-        for source, transfers in self._exchange_plan:
-            values = source.read_values()
-            for position, write, _ in transfers:
-                write(values[position])
+        source = target = None
+        try:
+            for source, transfers in self._exchange_plan:
+                values = source.read_values()
+                for position, write, target in transfers:  # noqa: B007 - the failure names the target
+                    write(values[position])
+                target = None
+            source = None
+            for source, read_others in self._other_reads:  # noqa: B007 - the failure names the source
+                read_others()
+        except FMICallException as error:
+            failed = self.slaves[_split(target)[0]] if target is not None else source
+            what = f"setting {target}" if target is not None else "reading its outputs"
+            raise self._failure(failed, f"the exchange ({what})", error) from None
+        self._activity = None
+
+    def _read_values(self) -> None:
+        """Every instance's values read again (after a restore), without setting any input."""
+        self._enter(_EXCHANGE)
+        for source, _ in self._exchange_plan:
+            source.read_values()
+        for _, read_others in self._other_reads:
+            read_others()
         self._activity = None
 
     def _indicator_values(self) -> list[float]:
@@ -1095,20 +1150,31 @@ class Master:
 
     def _save_states(self) -> list:
         self._enter(_SAVE)
-        saved = [slave.save_state() for slave in self._slave_list]
+        saved = []
+        try:
+            for slave in self._slave_list:
+                saved.append(slave.save_state())
+        except FMICallException as error:
+            raise self._failure(slave, "fmi2GetFMUstate", error) from None
         self._activity = None
         return saved
 
     def _restore_states(self, saved: list) -> None:
         self._enter(_RESTORE)
-        for slave, state in zip(self._slave_list, saved):
-            slave.restore_state(state)
+        try:
+            for slave, state in zip(self._slave_list, saved):
+                slave.restore_state(state)
+        except FMICallException as error:
+            raise self._failure(slave, "fmi2SetFMUstate", error) from None
         self._activity = None
 
     def _free_states(self, saved: list) -> None:
         self._enter(_FREE)
-        for slave, state in zip(self._slave_list, saved):
-            slave.free_state(state)
+        try:
+            for slave, state in zip(self._slave_list, saved):
+                slave.free_state(state)
+        except FMICallException as error:
+            raise self._failure(slave, "fmi2FreeFMUstate", error) from None
         self._activity = None
 
     def _record(self, t: float, held: set[str] = frozenset()) -> None:

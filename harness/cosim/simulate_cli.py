@@ -14,7 +14,7 @@ import sys
 import tempfile
 import threading
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from harness.cosim.cli_util import VersionAction, finite_float, parse_start_values, positive_float, positive_int
@@ -279,6 +279,19 @@ def _system(args, start_values, folders) -> tuple[System, str]:
     return system, "default"
 
 
+def _texts_as_given(system: System, variables: dict, tokens: list[str]) -> System:
+    """String start values exactly as typed (``--start-values a.s 5`` is the text "5", not the number)."""
+    typed = dict(zip(tokens[::2], tokens[1::2]))
+    instances = []
+    for instance in system.instances:
+        declared = variables.get(instance.name, {})
+        values = {name: typed[f"{instance.name}.{name}"] if f"{instance.name}.{name}" in typed
+                  and getattr(declared.get(name), "type", None) == "String" else value
+                  for name, value in instance.start_values.items()}
+        instances.append(replace(instance, start_values=values))
+    return replace(system, instances=instances)
+
+
 def _plan(args, start_values, folders) -> _Plan:
     """The system, checked against its FMUs' model descriptions before anything runs (``SpecError``)."""
     events = [parse_event_spec(text) for text in args.event]
@@ -286,6 +299,7 @@ def _plan(args, start_values, folders) -> _Plan:
     hints = [parse_qualified(text, "--event-hint") for text in args.event_hint]
     system, form = _system(args, start_values, folders)
     variables = model_variables(system)
+    system = _texts_as_given(system, variables, args.start_values)
     if form == "default":
         args.application.check_default_system(args, system, variables, start_values)
     system = with_events(system, events, time_events, hints)
@@ -309,7 +323,7 @@ def _plan(args, start_values, folders) -> _Plan:
 
 def _run(args, parser, signals, folders) -> int:
     try:
-        start_values = parse_start_values(args.start_values, booleans=True)
+        start_values = parse_start_values(args.start_values, booleans=True, texts=True)
         plan = _plan(args, start_values, folders)
         system = plan.system
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
@@ -414,6 +428,8 @@ def _write_outputs(args, result, plan: _Plan, master) -> None:
         figure = args.plot or args.output.with_suffix(".png")
         if plan.own and plan.columns is None:
             print(f"wrote {args.application.figure(args, result, plan.system, figure, mode)}")
+        elif not plan.figure_columns:
+            print("no figure: the system has no Real outputs (choose outputs to draw with --output-variables)")
         else:
             from harness.cosim.plots import plot_outputs
 

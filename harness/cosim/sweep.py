@@ -30,7 +30,7 @@ import warnings
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -606,6 +606,9 @@ def nominal_value(source, settings: Settings, name: str) -> float:
 # --- the sweep --------------------------------------------------------------------------------------------
 
 def fingerprint(source, settings: Settings, values: list[dict], measure) -> str:
+    """What identifies a sweep's table (``resume`` refuses a table of another): the latency input resolved, so
+    that naming the source's default or leaving it to the source is the same sweep."""
+    settings = replace(settings, latency_input=latency_input_of(source, settings))
     text = json.dumps({"source": source.describe(), "settings": asdict(settings), "values": values,
                        "measure": f"{measure.__module__}.{measure.__qualname__}"}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()

@@ -9,7 +9,16 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
-from harness.cosim.master import Connection, EventIndicator, Instance, System, settable
+from harness.cosim.master import (
+    INDICATOR_TYPES,
+    Connection,
+    EventIndicator,
+    Instance,
+    System,
+    article,
+    connectable,
+    settable,
+)
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 EVENT_SYNTAX = "INSTANCE.VAR[:rising|falling][@LEVEL]"
@@ -132,7 +141,7 @@ def check_system(system: System, variables: dict[str, dict]) -> None:
     known = ", ".join(variables)
     for qualified, role, causalities in (
             [(c.source, "--connect source", ("output",)) for c in system.connections]
-            + [(c.target, "--connect target", ("input", "parameter")) for c in system.connections]
+            + [(c.target, "--connect target", ("input", "parameter")) for c in system.connections]  # (tunable)
             + [(i.variable, "--event", ("output",)) for i in system.indicators]
             + [(t, "--time-event", ("output",)) for t in system.time_events]
             + [(h, "--event-hint", ("output",)) for h in system.event_hints]):
@@ -145,6 +154,15 @@ def check_system(system: System, variables: dict[str, dict]) -> None:
             what = "no such variable" if variable is None else f"it is {_describe(variable)}"
             raise SpecError(f"{role} {qualified!r}: {what}; {' or '.join(causalities)} variables of "
                             f"{instance!r}: {', '.join(fitting) or 'none'}")
+        if role == "--connect target" and not connectable(variable):
+            fitting = sorted(v.name for v in variables[instance].values() if connectable(v))
+            raise SpecError(f"{role} {qualified!r}: it is {_describe(variable)}, which can be set only before the "
+                            f"run (give it with --start-values); inputs and tunable parameters of {instance!r}: "
+                            f"{', '.join(fitting) or 'none'}")
+        allowed = {"--event": INDICATOR_TYPES, "--time-event": ("Real",), "--event-hint": ("Real",)}.get(role)
+        if allowed and variable.type not in allowed:
+            raise SpecError(f"{role} {qualified!r}: it is {article(variable.type)} {variable.type}; allowed: "
+                            f"{', '.join(allowed)} outputs")
     bound = [b.target for b in system.bindings]
     for instance in system.instances:
         names = [*instance.start_values, *(t.partition(".")[2] for t in bound if t.partition(".")[0] == instance.name)]

@@ -8,7 +8,7 @@ from c_fmus import MODELS, bounce_times
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from harness.cosim.master import Connection, EventIndicator, Instance, Master, System
+from harness.cosim.master import Connection, EventIndicator, Instance, Master, MasterError, System
 
 
 @pytest.mark.parametrize("name", [*MODELS, "BouncingBallNoRollback"])
@@ -133,3 +133,73 @@ def test_a_string_cannot_be_an_event_indicator(c_fmus):
     system = System([Instance("types", c_fmus["AllTypes"])], indicators=[EventIndicator("types.s_out")])
     with pytest.raises(MasterError, match=r"types\.s_out is a String and cannot be an event indicator"):
         Master(system, step=0.1).simulate(0.0, 1.0)
+
+
+def test_an_event_within_the_tolerance_of_the_step_start_records_the_state_at_the_start(c_fmus):
+    """A located event whose left end is the step's start (``lo = 0``): the left-limit row holds the restored
+    state, not the last trial's (the ball still falling, before its bounce is counted)."""
+    system = System([Instance("ball", c_fmus["BouncingBall"])], indicators=[EventIndicator("ball.bounces")])
+    result = Master(system, step=0.01, tolerance=0.009).simulate(0.0, 0.5)
+    values = result.values
+    (event,) = [e.time for e in result.statistics.events]
+    left, right = np.flatnonzero(values["time"] == event)
+    before = np.flatnonzero(values["time"] < event)[-1]
+    assert [values[name][left] for name in ("ball.h", "ball.v", "ball.bounces")] == \
+        [values[name][before] for name in ("ball.h", "ball.v", "ball.bounces")]
+    assert values["ball.bounces"][left] == 0 and values["ball.bounces"][right] == 1
+    assert values["ball.v"][left] < 0 < values["ball.v"][right]
+
+
+def test_an_indicator_on_a_local_is_read_after_every_input_is_set(c_fmus):
+    """FMI declares no dependencies for a local: the probe's z follows its input u, fed by the ramp listed after
+    it, so z must be read after the exchange, or its crossing is seen a step late."""
+    system = System([Instance("probe", c_fmus["Probe"]), Instance("ramp", c_fmus["Ramp"])],
+                    connections=[Connection("ramp.y", "probe.u")],
+                    indicators=[EventIndicator("probe.z", level=0.355)])
+    result = Master(system, step=0.1, tolerance=1e-9).simulate(0.0, 1.0)
+    assert [e.time for e in result.statistics.events] == [pytest.approx(0.355, abs=1e-9)]
+
+
+def test_a_connection_into_a_fixed_parameter_is_refused_before_the_run(c_fmus):
+    system = System([Instance("ramp", c_fmus["Ramp"]), Instance("gain", c_fmus["Gain"])],
+                    connections=[Connection("ramp.y", "gain.k")])
+    with pytest.raises(MasterError, match=r"a connection into gain\.k: it is a fixed parameter.*start value"):
+        Master(system, step=0.1).simulate(0.0, 1.0)
+
+
+def test_a_gain_fed_by_itself_through_its_feedthrough_is_an_algebraic_loop(c_fmus):
+    system = System([Instance("gain", c_fmus["Gain"])], connections=[Connection("gain.y", "gain.u")])
+    with pytest.raises(MasterError, match="algebraic loop through direct feedthrough: gain -> gain"):
+        Master(system, step=0.1).simulate(0.0, 1.0)
+
+
+def test_strings_read_through_the_profiled_calls_are_text_too(c_fmus):
+    system = System([Instance("a", c_fmus["AllTypes"], {"s_in": "hello"}), Instance("b", c_fmus["AllTypes"])],
+                    connections=[Connection("a.s_out", "b.s_in")])
+    plain, profiled = (Master(system, step=0.1, profile=profile).simulate(0.0, 0.3).values for profile in (False, True))
+    assert list(profiled["a.s_out"]) == list(plain["a.s_out"]) == ["start", "hello", "hello", "hello"]
+    assert list(profiled["b.s_out"]) == list(plain["b.s_out"])
+
+
+def test_an_fmi_error_while_reading_outputs_stops_with_the_fmus_message_and_the_rows_so_far(c_fmus, tmp_path):
+    """The ramp with one more output, at a value reference its code does not know: fmi2GetReal fails in the
+    first exchange, as a ``MasterError`` naming the instance and quoting its log, with the partial result."""
+    import zipfile
+
+    broken = tmp_path / "Ramp.fmu"
+    with zipfile.ZipFile(c_fmus["Ramp"]) as source, zipfile.ZipFile(broken, "w") as target:
+        for name in source.namelist():
+            data = source.read(name)
+            if name == "modelDescription.xml":
+                text = data.decode()
+                text = text.replace("  </ModelVariables>", '    <ScalarVariable name="z" valueReference="7" '
+                                    'causality="output" variability="continuous">\n      <Real/>\n'
+                                    "    </ScalarVariable>\n  </ModelVariables>")
+                output = '      <Unknown index="1" dependencies=""/>'
+                text = text.replace(output, output + "\n" + output.replace('"1"', '"2"'))
+                data = text.encode()
+            target.writestr(name, data)
+    with pytest.raises(MasterError, match=r"instance 'ramp' \(Ramp.fmu\) failed in the exchange \(reading its "
+                                          r"outputs\).*no Real variable with value reference 7") as failure:
+        Master(System([Instance("ramp", broken)]), step=0.1).simulate(0.0, 1.0)
+    assert failure.value.result is not None and failure.value.result.complete is False

@@ -318,3 +318,17 @@ def test_the_approach_and_touch_system_in_the_plain_form_is_the_scenario(tmp_pat
     events = [json.loads(path.read_text())["events"] for path in (plain_stats, scenario_stats)]
     assert [(e["kind"], e["indicator"]) for e in events[0]] == [(e["kind"], e["indicator"]) for e in events[1]]
     np.testing.assert_allclose([e["time"] for e in events[0]], [e["time"] for e in events[1]], atol=1e-9)
+
+
+def test_string_start_values_are_taken_as_typed(fmus, tmp_path):
+    """``--start-values a.s_in 5`` sets the text "5" on a String (the same token is the number 5 elsewhere);
+    text for a Real is refused naming the type."""
+    out = tmp_path / "types.csv"
+    done = run_cli("simulate", "--fmu", f"a={fmus['AllTypes']}", "--start-values", "a.s_in", "5", "a.r_in", "2",
+                   "a.s_in", "05", "--stop-time", "0.02", "--no-plot", "--output", str(out), cwd=tmp_path,
+                   module="harness.cosim")
+    assert done.returncode == 0, done.stderr
+    assert "  final a.s_out = 05" in done.stdout.splitlines() and "  final a.r_out = 2" in done.stdout.splitlines()
+    wrong = run_cli("simulate", "--fmu", f"a={fmus['AllTypes']}", "--start-values", "a.r_in", "two", "--no-plot",
+                    cwd=tmp_path, module="harness.cosim")
+    assert wrong.returncode == 2 and "a.r_in is a Real; allowed: a finite number" in wrong.stderr

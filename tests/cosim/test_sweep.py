@@ -138,3 +138,13 @@ def test_latency_delays_the_controllers_detection(source, built_fmus):
     result = sweep(source, values, contact_outcomes, workers=1)
     assert result.rows[0]["impacts"] == 1 and result.rows[1]["impacts"] == 2
     assert result.rows[0]["contact_time"] == result.rows[1]["contact_time"]  # the plant touches the same
+
+
+def test_naming_the_sources_own_latency_input_is_the_same_sweep(source):
+    """A table written with the latency input named (as before sources had a default) resumes without it."""
+    from harness.cosim.sweep import fingerprint
+
+    values = scenario_values([parse_vary("strategy", "1,2")])
+    named = fingerprint(source, Settings(latency_input="controller.Fc"), values, contact_outcomes)
+    assert fingerprint(source, Settings(), values, contact_outcomes) == named
+    assert fingerprint(source, Settings(latency_input="plant.Q"), values, contact_outcomes) != named
