@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmpy import read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import FMU2Slave, fmi2Fatal
 
 from harness.archive import extract_archive
 from harness.fmi_log import FmiLog, LogRelay
@@ -218,10 +218,13 @@ class _Registry:
             instance.relay.target = log
             try:
                 instance.slave.reset()
-            except Exception:  # noqa: BLE001 - it cannot be reused; a new one is made below
+            except Exception as error:  # noqa: BLE001 - it cannot be reused; a new one is made below
                 instance.relay.target = None
                 with self.lock:
-                    self._free(instance)
+                    if getattr(error, "status", None) == fmi2Fatal:
+                        self.counters.discarded += 1  # no FMI call after fmi2Fatal, not even fmi2FreeInstance
+                    else:
+                        self._free(instance)
                 continue
             instance.uses += 1
             with self.lock:
@@ -234,9 +237,11 @@ class _Registry:
             _drop_foreign_modules(fmu)
             slave = FMU2Slave(guid=fmu.description.guid, unzipDirectory=str(fmu.folder),
                               modelIdentifier=fmu.model_identifier, instanceName=name)
-            slave.instantiate(loggingOn=True, callbacks=relay.callbacks)
-            _drop_repeated_path(str(fmu.folder / "resources"))
-            compensate_pythonfmu_dict_release(fmu.folder / "resources")
+            try:
+                slave.instantiate(loggingOn=True, callbacks=relay.callbacks)
+            finally:  # a failed fmi2Instantiate has taken the reference too once the module was imported
+                _drop_repeated_path(str(fmu.folder / "resources"))
+                compensate_pythonfmu_dict_release(fmu.folder / "resources")
             self.counters.instantiations += 1
         return PooledInstance(fmu, name, slave, relay, uses=1)
 
