@@ -13,6 +13,7 @@ from fmpy.fmi2 import (
 )
 
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
+FATAL = STATUS_NAMES.index("FATAL")
 _PYTHONFMU_FATAL = "Fatal py exception encountered"
 
 
@@ -92,8 +93,11 @@ class LogRelay:
 
     def __init__(self, target: FmiLog | None = None):
         self.target = target
+        self.fatal = False  # the instance has logged fmi2Fatal: no FMI call is allowed on it any more
 
         def logger(_environment, instance_name, status, category, message):
+            if status == FATAL:
+                self.fatal = True
             target = self.target
             if target is not None:
                 target.add(LogMessage(_text(instance_name), int(status), _text(category), _text(message)))

@@ -12,8 +12,9 @@ instead of instantiating anew.  Measured on the two FMUs of this project (Python
 takes 0.04 ms; fmi2Instantiate + fmi2FreeInstance take 1.8 ms and leak: PythonFMU's fmi2Instantiate
 compiles and runs the slave's module source again each time, and the class copy it makes stays alive
 (about 30 objects and one more ``sys.path`` entry per instantiation).  Resetting keeps memory flat.  An
-instance that failed with fmi2Fatal is dropped (no FMI call is allowed on it); one whose reset fails is
-freed and replaced.
+instance that failed with fmi2Fatal is dropped (no FMI call is allowed on it; PythonFMU has released its
+slave's objects by then, and a second release corrupts the heap): told by its user, by fmi2Reset, or by
+the FMU's own log.  One whose reset fails otherwise is freed and replaced.
 
 Why an instance must keep its own callbacks.  PythonFMU keeps the *pointer* to the fmi2CallbackFunctions
 passed to fmi2Instantiate and calls its logger from later calls (the plant logs each contact onset from
@@ -221,7 +222,7 @@ class _Registry:
             except Exception as error:  # noqa: BLE001 - it cannot be reused; a new one is made below
                 instance.relay.target = None
                 with self.lock:
-                    if getattr(error, "status", None) == fmi2Fatal:
+                    if getattr(error, "status", None) == fmi2Fatal or instance.relay.fatal:
                         self.counters.discarded += 1  # no FMI call after fmi2Fatal, not even fmi2FreeInstance
                     else:
                         self._free(instance)
@@ -248,6 +249,9 @@ class _Registry:
     def give_back(self, instance: PooledInstance) -> None:
         """Return an instance that is terminated (or failed with an error other than fatal)."""
         instance.relay.target = None
+        if instance.relay.fatal:  # whatever the caller saw: PythonFMU has released the slave's objects
+            self.discard(instance)
+            return
         with self.lock:
             waiting = instance.fmu.idle.setdefault(instance.name, [])
             if len(waiting) < MAX_IDLE_PER_NAME and self._still_current(instance.fmu):

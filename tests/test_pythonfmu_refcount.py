@@ -151,3 +151,20 @@ def test_a_refused_instantiation_leaves_the_module_dict_counted_right(tmp_path, 
             Master(System([Instance(f"refusing{i}", fmu)]), step=0.5).simulate(0.0, 1.0)
     assert vars(sys.modules["RefusingSlave"]) is module_dict
     assert _deficit(module_dict) <= before
+
+
+def test_an_instance_that_logged_fmi2fatal_is_discarded_when_given_back(c_fmus):
+    """Whatever its user saw, an instance that logged fmi2Fatal goes back to no pool and gets no FMI call."""
+    from harness import fmu_cache
+    from harness.fmi_log import FmiLog
+
+    fmu = fmu_cache.load(c_fmus["Counter"])
+    log = FmiLog()
+    instance = fmu_cache.acquire(fmu, "logged-fatal", log)
+    instance.relay.callbacks.logger(None, b"logged-fatal", 4, b"", b"injected")  # as the FMU would
+    before = fmu_cache.counters()
+    fmu_cache.give_back(instance)
+    after = fmu_cache.counters()
+    assert [m.status for m in log.messages] == [4]
+    assert fmu.idle.get("logged-fatal", []) == []
+    assert (after.discarded - before.discarded, after.frees - before.frees) == (1, 0)
