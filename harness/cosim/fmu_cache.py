@@ -12,8 +12,9 @@ instead of instantiating anew.  Measured on the two FMUs of this project (Python
 takes 0.04 ms; fmi2Instantiate + fmi2FreeInstance take 1.8 ms and leak: PythonFMU's fmi2Instantiate
 compiles and runs the slave's module source again each time, and the class copy it makes stays alive
 (about 30 objects and one more ``sys.path`` entry per instantiation).  Resetting keeps memory flat.  An
-instance that failed with fmi2Fatal is dropped (no FMI call is allowed on it); one whose reset fails is
-freed and replaced.
+instance that failed with fmi2Fatal is dropped (no FMI call is allowed on it; PythonFMU has released its
+slave's objects by then, and a second release corrupts the heap): told by its user, by fmi2Reset, or by
+the FMU's own log.  One whose reset fails otherwise is freed and replaced.
 
 Why an instance must keep its own callbacks.  PythonFMU keeps the *pointer* to the fmi2CallbackFunctions
 passed to fmi2Instantiate and calls its logger from later calls (the plant logs each contact onset from
@@ -50,7 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmpy import read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi2 import FMU2Slave, fmi2Fatal
 
 from harness.cosim.archive import extract_archive
 from harness.cosim.fmi_log import FmiLog, LogRelay
@@ -218,10 +219,13 @@ class _Registry:
             instance.relay.target = log
             try:
                 instance.slave.reset()
-            except Exception:  # noqa: BLE001 - it cannot be reused; a new one is made below
+            except Exception as error:  # noqa: BLE001 - it cannot be reused; a new one is made below
                 instance.relay.target = None
                 with self.lock:
-                    self._free(instance)
+                    if getattr(error, "status", None) == fmi2Fatal or instance.relay.fatal:
+                        self.counters.discarded += 1  # no FMI call after fmi2Fatal, not even fmi2FreeInstance
+                    else:
+                        self._free(instance)
                 continue
             instance.uses += 1
             with self.lock:
@@ -234,15 +238,20 @@ class _Registry:
             _drop_foreign_modules(fmu)
             slave = FMU2Slave(guid=fmu.description.guid, unzipDirectory=str(fmu.folder),
                               modelIdentifier=fmu.model_identifier, instanceName=name)
-            slave.instantiate(loggingOn=True, callbacks=relay.callbacks)
-            _drop_repeated_path(str(fmu.folder / "resources"))
-            compensate_pythonfmu_dict_release(fmu.folder / "resources")
+            try:
+                slave.instantiate(loggingOn=True, callbacks=relay.callbacks)
+            finally:  # a failed fmi2Instantiate has taken the reference too once the module was imported
+                _drop_repeated_path(str(fmu.folder / "resources"))
+                compensate_pythonfmu_dict_release(fmu.folder / "resources")
             self.counters.instantiations += 1
         return PooledInstance(fmu, name, slave, relay, uses=1)
 
     def give_back(self, instance: PooledInstance) -> None:
         """Return an instance that is terminated (or failed with an error other than fatal)."""
         instance.relay.target = None
+        if instance.relay.fatal:  # whatever the caller saw: PythonFMU has released the slave's objects
+            self.discard(instance)
+            return
         with self.lock:
             waiting = instance.fmu.idle.setdefault(instance.name, [])
             if len(waiting) < MAX_IDLE_PER_NAME and self._still_current(instance.fmu):
