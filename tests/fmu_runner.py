@@ -26,7 +26,7 @@ class SlaveRunner:
                                instanceName=instance_name)
         try:
             self.slave.instantiate(loggingOn=True, callbacks=self.log.callbacks)
-        finally:  # also after a failed fmi2Instantiate (harness.fmu_cache)
+        finally:  # also after a failed fmi2Instantiate (harness.cosim.fmu_cache)
             compensate_pythonfmu_dict_release(Path(self.unzipped) / "resources")
         self.slave.setupExperiment(startTime=start_time)
         self.slave.enterInitializationMode()

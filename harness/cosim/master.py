@@ -353,7 +353,7 @@ class _Slave:
         """fmi2Terminate, and give the instance back to the process's pool (fmu_cache) for reuse."""
         for name in self.FMI_CALLS:  # the profiling wrappers belong to this run only
             self.slave.__dict__.pop(name, None)
-        if self.failed_fatally:
+        if self.failed_fatally or self._instance.relay.fatal:  # no FMI call is allowed after fmi2Fatal
             fmu_cache.discard(self._instance)
             return
         try:

@@ -75,7 +75,7 @@ def test_closing_a_runner_after_fmi2fatal_leaves_the_instance_alone(built_fmus):
     import subprocess
     from pathlib import Path
 
-    tests = Path(__file__).resolve().parent
+    tests = Path(__file__).resolve().parents[1]  # tests/, where fmu_runner is
     environment = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tests.parent), str(tests)])}
     done = subprocess.run([sys.executable, "-c", FATAL_THEN_CLOSE, str(built_fmus["BangBangController"])],
                           capture_output=True, text=True, timeout=120, env=environment)
@@ -85,11 +85,11 @@ def test_closing_a_runner_after_fmi2fatal_leaves_the_instance_alone(built_fmus):
 
 
 def test_an_idle_instance_whose_reset_fails_fatally_is_discarded_not_freed(c_fmus, monkeypatch):
-    """The pool (harness.fmu_cache) makes no FMI call on an instance whose fmi2Reset answered fmi2Fatal, not even
+    """The pool (harness.cosim.fmu_cache) makes no FMI call on an instance whose fmi2Reset answered fmi2Fatal, not even
     fmi2FreeInstance, and instantiates a new one; another failed reset still frees the old instance."""
     from fmpy.fmi1 import FMICallException
 
-    from harness import fmu_cache
+    from harness.cosim import fmu_cache
 
     system = System([Instance("counter", c_fmus["Counter"])])
     Master(system, step=0.5).simulate(0.0, 1.0)  # leaves an idle instance named "counter"
@@ -136,7 +136,7 @@ def test_a_refused_instantiation_leaves_the_module_dict_counted_right(tmp_path, 
     import pytest
     from pythonfmu import FmuBuilder
 
-    from harness.master import MasterError
+    from harness.cosim.master import MasterError
 
     script = tmp_path / "RefusingSlave.py"
     script.write_text(REFUSING_SLAVE)
@@ -155,8 +155,8 @@ def test_a_refused_instantiation_leaves_the_module_dict_counted_right(tmp_path, 
 
 def test_an_instance_that_logged_fmi2fatal_is_discarded_when_given_back(c_fmus):
     """Whatever its user saw, an instance that logged fmi2Fatal goes back to no pool and gets no FMI call."""
-    from harness import fmu_cache
-    from harness.fmi_log import FmiLog
+    from harness.cosim import fmu_cache
+    from harness.cosim.fmi_log import FmiLog
 
     fmu = fmu_cache.load(c_fmus["Counter"])
     log = FmiLog()
