@@ -21,7 +21,6 @@ from harness.cosim.cli_util import VersionAction, finite_float, parse_start_valu
 from harness.cosim.master import MAX_STEPS, Master, MasterError, StartValueError, System
 from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path
 from harness.cosim.results_io import column_types, column_units, write_csv, write_stats_json
-from harness.cosim.ssp import ssp_system
 from harness.cosim.system_cli import (
     EVENT_SYNTAX,
     SpecError,
@@ -57,6 +56,8 @@ class Application:
         return None
 
     def ssp_system(self, args, path: Path, start_values: dict, extract_to: str) -> System:
+        from harness.cosim.ssp import ssp_system  # lxml: only where an SSP is read
+
         return ssp_system(path, start_values, extract_to=extract_to)
 
     def check_default_system(self, args, system: System, variables: dict, start_values: dict) -> None:
