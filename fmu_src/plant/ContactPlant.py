@@ -136,8 +136,8 @@ class ContactPlant(Fmi2Slave):
                      f"m = {params.m!r}, k = {params.k!r}, c = {params.c!r}, delta = {params.delta!r}, "
                      f"Q = {self.Q!r}", Fmi2Status.error)
             return False
-        for change in changes:
-            self.log(f"{change.kind} at t = {current_time + change.time!r}", Fmi2Status.ok, "logEvents")
+        # The mode changes are not logged: PythonFMU 0.7.0 keeps every logged message alive for good (README,
+        # Known limits); event_time and impacts tell a host what happened.
         self._event_time = current_time + changes[0].time if changes else -math.inf
         self._time = current_time + step_size
         return True
