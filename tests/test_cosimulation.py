@@ -166,3 +166,14 @@ def test_the_result_does_not_depend_on_the_order_the_connections_are_listed_in(b
     assert other.dtype == listed.dtype and len(other) == len(listed)
     for name in listed.dtype.names:
         assert np.array_equal(other[name], listed[name]), name
+
+
+def test_an_ordinary_run_logs_nothing(built_fmus):
+    """PythonFMU 0.7.0 keeps every logged message alive for good (README, Known limits): a run with 11 impacts
+    and every switch must not log at all, so that a long sweep does not grow."""
+    system = approach_and_touch_system(0, {"plant.delta": 0.2, "plant.c": 0.0, "controller.c": 0.0},
+                                       built_fmus["ContactPlant"], built_fmus["BangBangController"])
+    result = Master(system, step=1e-2).simulate(0.0, 10.0)
+    assert result["plant.impacts"][-1] > 5
+    assert [str(m) for m in result.messages] == []
+    assert cosimulate(built_fmus, 4, step=1e-2).messages == []
