@@ -233,11 +233,15 @@ def test_output_variables_select_the_columns_of_the_csv_and_the_figure(tmp_path)
 
 
 def test_fmi_logging_prints_the_messages_with_status_ok(tmp_path):
-    quiet = run_cli("simulate", "--output", str(tmp_path / "q.csv"), "--no-plot", cwd=tmp_path)
-    loud = run_cli("simulate", "--output", str(tmp_path / "l.csv"), "--no-plot", "--fmi-logging", cwd=tmp_path)
-    assert quiet.returncode == loud.returncode == 0
+    from pythonfmu import FmuBuilder
+
+    chatty = FmuBuilder.build_FMU(ROOT / "tests" / "fmus" / "Chatty.py", dest=tmp_path, canGetAndSetFMUstate=True)
+    run = ["simulate", "--fmu", f"chatty={chatty}", "--no-plot"]
+    quiet = run_cli(*run, "--output", str(tmp_path / "q.csv"), cwd=tmp_path)
+    loud = run_cli(*run, "--output", str(tmp_path / "l.csv"), "--fmi-logging", cwd=tmp_path)
+    assert quiet.returncode == loud.returncode == 0, quiet.stderr + loud.stderr
     assert "FMU log" not in quiet.stderr
-    assert "FMU log: [OK] plant: contact at t = 0.0282" in loud.stderr
+    assert "FMU log: [OK] chatty: half time at t = 0.5" in loud.stderr
 
 
 @pytest.mark.parametrize("command", [["simulate", "--version"], ["--version"]])

@@ -92,18 +92,17 @@ def test_reused_instances_give_bit_identical_results_to_fresh_ones():
         assert np.array_equal(seen, fresh), (strategy, values)
 
 
-def test_an_instance_reused_by_a_later_master_logs_into_that_masters_log_and_survives_the_first_masters_end():
-    first = Master(approach_and_touch_system(4), step=1e-2).simulate(0.0, 1.0)
-    assert any("contact at" in m.message for m in first.messages)
-    count = len(first.messages)
+def test_an_instance_reused_by_a_later_master_logs_into_that_masters_log_and_survives_the_first_masters_end(tmp_path):
+    chatty = FmuBuilder.build_FMU(ROOT / "tests" / "fmus" / "Chatty.py", dest=tmp_path, canGetAndSetFMUstate=True)
+    system = System([Instance("chatty", chatty)])
+    first = Master(system, step=1e-2).simulate(0.0, 1.0)
+    assert [m.message for m in first.messages] == ["half time at t = 0.5"]
     del first
-    gc.collect()  # the first Master and its log are gone; its instances are idle in the pool
+    gc.collect()  # the first Master and its log are gone; its instance is idle in the pool
     resets = fmu_cache.counters().resets
-    second = Master(approach_and_touch_system(4), step=1e-2).simulate(0.0, 1.0)  # logs from doStep
-    assert fmu_cache.counters().resets == resets + 2
-    contact = [m for m in second.messages if "contact at" in m.message]
-    assert contact and all(m.instance == "plant" for m in contact)
-    assert len(second.messages) == count
+    second = Master(system, step=1e-2).simulate(0.0, 1.0)  # logs from doStep
+    assert fmu_cache.counters().resets == resets + 1
+    assert [(m.instance, m.message) for m in second.messages] == [("chatty", "half time at t = 0.5")]
 
 
 def test_an_instance_that_failed_is_not_handed_out_in_its_failed_state(built_fmus, tmp_path):
