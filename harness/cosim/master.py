@@ -1160,21 +1160,19 @@ class Master:
         return saved
 
     def _restore_states(self, saved: list) -> None:
-        self._enter(_RESTORE)
-        try:
-            for slave, state in zip(self._slave_list, saved):
-                slave.restore_state(state)
-        except FMICallException as error:
-            raise self._failure(slave, "fmi2SetFMUstate", error) from None
-        self._activity = None
+        self._on_each_state(saved, "restore_state", _RESTORE, "fmi2SetFMUstate")
 
     def _free_states(self, saved: list) -> None:
-        self._enter(_FREE)
+        self._on_each_state(saved, "free_state", _FREE, "fmi2FreeFMUstate")
+
+    def _on_each_state(self, saved: list, call: str, activity: tuple, function: str) -> None:
+        """``slave.<call>(state)`` for every instance and its saved state."""
+        self._enter(activity)
         try:
             for slave, state in zip(self._slave_list, saved):
-                slave.free_state(state)
+                getattr(slave, call)(state)
         except FMICallException as error:
-            raise self._failure(slave, "fmi2FreeFMUstate", error) from None
+            raise self._failure(slave, function, error) from None
         self._activity = None
 
     def _record(self, t: float, held: set[str] = frozenset()) -> None:
