@@ -166,8 +166,10 @@ def test_cli_interrupted_then_resumed_runs_each_scenario_once(tmp_path):
     import time
 
     table = tmp_path / "long.csv"
+    # 10 s simulated per scenario (about 70 ms): the 20 left when the signal is sent take over a second, so that
+    # the sweep cannot finish before the signal arrives, even on a loaded machine
     args = [sys.executable, "-m", "harness", "sweep", "--vary", "plant.k", "99.96:100.04:24", "--output", str(table),
-            "--no-progress", "--no-map", "--workers", "1", "--chunk-size", "1"]
+            "--no-progress", "--no-map", "--workers", "1", "--chunk-size", "1", "--stop-time", "10"]
     env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
     running = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
