@@ -75,18 +75,23 @@ def approach_and_touch_ssp(path: Path | str = SSP_FILE, strategy: int = 4, start
                      parameter_set=f"strategy{strategy}", description=description, more_parameter_sets=more)
 
 
-def approach_and_touch_ssp_system(path: Path | str, start_values: dict[str, float] | None = None,
-                                  strategy: int | None = None, extract_to: Path | str | None = None) -> System:
-    """The ``System`` of an approach-and-touch .ssp, with ``start_values`` applied on top.
+def with_strategy(system: System, start_values: dict, strategy: int | None) -> System:
+    """``system`` (the approach-and-touch one, as loaded from an .ssp) with ``start_values`` applied on top.
 
     ``strategy`` sets ``controller.strategy`` and, unless ``start_values`` sets ``plant.v_start``, replaces the
     file's ``plant.v_start`` by the master's binding ``controller.v_approach -> plant.v_start``, as
     ``harness.scenario`` does.
     """
-    values = dict(start_values or {})
+    values = dict(start_values)
     bindings = []
     if strategy is not None:
         values["controller.strategy"] = strategy
         if "plant.v_start" not in values:
             bindings.append(ParameterBinding("controller.v_approach", "plant.v_start"))
-    return with_start_values(load_ssp(path, extract_to).system, values, bindings)
+    return with_start_values(system, values, bindings)
+
+
+def approach_and_touch_ssp_system(path: Path | str, start_values: dict[str, float] | None = None,
+                                  strategy: int | None = None, extract_to: Path | str | None = None) -> System:
+    """The ``System`` of an approach-and-touch .ssp, with ``start_values`` and ``strategy`` (``with_strategy``)."""
+    return with_strategy(load_ssp(path, extract_to).system, start_values or {}, strategy)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
-from harness.cosim.master import ParameterBinding, System
+from harness.cosim.master import System
 from harness.cosim.sweep import SystemSource
 
 DETECTION_INPUT = "controller.Fc"
@@ -40,22 +40,16 @@ class ApproachAndTouchSource:
 @dataclass(frozen=True)
 class ApproachAndTouchSystemSource(SystemSource):
     """A loaded approach-and-touch system (e.g. ``dist/ApproachAndTouch.ssp``) whose ``strategy`` (the
-    source's, or the scenario's) sets ``controller.strategy``, as ``harness.scenario_ssp`` does."""
+    source's, or the scenario's) sets ``controller.strategy`` (``harness.scenario_ssp.with_strategy``)."""
 
     strategy: int | None = None
     default_latency_input: str | None = DETECTION_INPUT
 
     def system(self, start_values: dict, strategy: int | None) -> System:
-        from harness.cosim.ssp import with_start_values
+        from harness.scenario_ssp import with_strategy
 
-        values = {**self.start_values, **start_values}
-        chosen = self.strategy if strategy is None else strategy
-        bindings = []
-        if chosen is not None:
-            values["controller.strategy"] = chosen
-            if "plant.v_start" not in values:
-                bindings.append(ParameterBinding("controller.v_approach", "plant.v_start"))
-        return with_start_values(self.base, values, bindings)
+        return with_strategy(self.base, {**self.start_values, **start_values},
+                             self.strategy if strategy is None else strategy)
 
     def describe(self) -> dict:
         return {**super().describe(), "strategy": self.strategy}
