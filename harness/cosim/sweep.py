@@ -151,16 +151,21 @@ def parse_vary(name: str, text: str) -> Axis:
             raise SweepSpecError(f"{what}: {bad[0]!r}; allowed: a comma-separated list of on, off")
         return Axis(name, tuple(truth[w] for w in words))
     if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise SweepSpecError(f"{what}: a grid is FROM:TO:COUNT; allowed: {GRID_HELP}")
-        lo, hi, n = _number(parts[0], what), _number(parts[1], what), _count(parts[2], what)
-        values = np.linspace(lo, hi, n) if n > 1 else np.array([lo])
+        values = _grid(text, lambda end: _number(end, what), what, f"a grid is FROM:TO:COUNT; allowed: {GRID_HELP}")
         return Axis(name, tuple(_typed(name, float(v), what) for v in values))
     items = [t for t in text.split(",")]
     if not text.strip() or any(not t.strip() for t in items):
         raise SweepSpecError(f"{what}: empty value; allowed: {GRID_HELP}")
     return Axis(name, tuple(_typed(name, _number(t, what), what) for t in items))
+
+
+def _grid(text: str, end_value, what: str, allowed: str) -> np.ndarray:
+    """``FROM:TO:COUNT`` as COUNT evenly spaced values (``end_value`` reads FROM and TO); one value: FROM."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise SweepSpecError(f"{what}: {allowed}")
+    lo, hi, n = end_value(parts[0]), end_value(parts[1]), _count(parts[2], what)
+    return np.linspace(lo, hi, n) if n > 1 else np.array([lo])
 
 
 def _fraction(text: str, what: str) -> float:
@@ -174,11 +179,8 @@ def parse_vary_rel(names: str, text: str, nominal: Callable[[str], float]) -> li
     over ``nominal(name) * (1 + change)``."""
     what = f"--vary-rel {names} {text}"
     if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise SweepSpecError(f"{what}: allowed: FROM%:TO%:COUNT (e.g. -5%:+5%:11) or a list like -1%,0%,+1%")
-        lo, hi, n = _fraction(parts[0], what), _fraction(parts[1], what), _count(parts[2], what)
-        changes = np.linspace(lo, hi, n) if n > 1 else np.array([lo])
+        changes = _grid(text, lambda end: _fraction(end, what), what,
+                        "allowed: FROM%:TO%:COUNT (e.g. -5%:+5%:11) or a list like -1%,0%,+1%")
     else:
         changes = np.array([_fraction(t, what) for t in text.split(",")])
     axes = []
