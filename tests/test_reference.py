@@ -209,15 +209,18 @@ def test_stored_files_equal_a_regeneration(tmp_path):
     args = parser.parse_args(["references", "--outdir", str(tmp_path)])
     assert args.func(args, parser) == 0
     for name in ref.SCENARIOS:
-        for suffix in (".csv", ".json"):
-            stored = ref.DEFAULT_FOLDER / f"{name}{suffix}"
-            assert stored.is_file(), f"{stored} missing: run python -m harness references"
-            fresh = (tmp_path / f"{name}{suffix}").read_text()
-            assert stored.read_text() == fresh, f"{stored} differs from a regeneration"
-        stored = read_csv(ref.DEFAULT_FOLDER / f"{name}.csv")
-        assert stored.dtype.names == ref.COLUMNS
+        stored_json = ref.DEFAULT_FOLDER / f"{name}.json"
+        assert stored_json.is_file(), f"{stored_json} missing: run python -m harness references"
+        assert stored_json.read_text() == (tmp_path / f"{name}.json").read_text(), f"{stored_json} differs"
+        # The traces are compared to round-off, not byte for byte: numpy's exp, sin and cos differ in the last
+        # bit between releases (seen: numpy 2.4 against the release the files were written with, 7e-15 m).
+        stored, fresh = read_csv(ref.DEFAULT_FOLDER / f"{name}.csv"), read_csv(tmp_path / f"{name}.csv")
+        assert stored.dtype.names == fresh.dtype.names and stored.shape == fresh.shape, f"{name}.csv differs"
+        assert np.array_equal(stored["time"], fresh["time"])
         for column in ref.COLUMNS:
-            assert np.array_equal(stored[column], ref.scenario_trace(name)[column])
+            scale = max(1.0, float(np.max(np.abs(fresh[column]))))
+            assert np.max(np.abs(stored[column] - fresh[column])) <= 1e-12 * scale, f"{name}.csv: {column} differs"
+        assert stored.dtype.names == ref.COLUMNS
 
 
 # ---- compare_traces -----------------------------------------------------------------------------
