@@ -69,7 +69,7 @@ def fmpy_ssp(step: float, stop_time: float):
 
 
 def _free_fmu_keeping_its_library(component) -> None:
-    from harness.cosim.master import release
+    from harness.cosim.exit_guard import release
 
     release(component.fmu)
     shutil.rmtree(component.unzipdir, ignore_errors=True)

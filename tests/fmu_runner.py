@@ -8,9 +8,9 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2Fatal
 
+from harness.cosim.exit_guard import release
 from harness.cosim.fmi_log import FmiLog
 from harness.cosim.fmu_cache import compensate_pythonfmu_dict_release
-from harness.cosim.master import release
 
 
 class SlaveRunner:

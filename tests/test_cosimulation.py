@@ -90,8 +90,8 @@ def test_each_exchange_reads_each_fmus_outputs_once(built_fmus, monkeypatch):
     where = ["outside the loop"]
     acquire = fmu_cache.acquire
 
-    def counting_acquire(fmu, name, log):
-        instance = acquire(fmu, name, log)
+    def counting_acquire(fmu, name, log, *interface):
+        instance = acquire(fmu, name, log, *interface)
         functions = instance.slave._functions
         for function in ("fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString"):
             def counted(*args, call=functions[function], function=function):

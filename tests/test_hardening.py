@@ -20,7 +20,8 @@ from pythonfmu import FmuBuilder
 import harness.cosim.master as master_module
 from harness.__main__ import main
 from harness.cosim import ssp
-from harness.cosim.master import Master, MasterError, _typed_start_value
+from harness.cosim.master import Master, MasterError
+from harness.cosim.variables import typed_start_value as _typed_start_value
 from harness.scenario import approach_and_touch_system
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -107,7 +107,7 @@ def host_fmpy_ssp(ssp: str, parameters: bool = True) -> np.ndarray:
 def _free_fmu_keeping_its_library(component) -> None:
     """FMPy's ``free_fmu`` without unloading the FMU's library (``freeInstance`` does): the workaround
     harness.cosim.master uses too, as unloading a PythonFMU library corrupts the heap now and then."""
-    from harness.cosim.master import release
+    from harness.cosim.exit_guard import release
 
     release(component.fmu)
     shutil.rmtree(component.unzipdir, ignore_errors=True)

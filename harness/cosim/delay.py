@@ -85,9 +85,10 @@ class DelayedInputMaster(Master):
 
         return write_delayed
 
-    def _step_all(self, t: float, h: float) -> None:
-        super()._step_all(t, h)
-        self._now = t + h
+    def _step_all(self, t: float, h: float, saved: list | None = None) -> float:
+        size = super()._step_all(t, h, saved)
+        self._now = t + size
+        return size
 
     def _record(self, t: float, held: set[str] = frozenset()) -> None:
         super()._record(t, held)

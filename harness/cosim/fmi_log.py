@@ -91,19 +91,33 @@ class LogRelay:
     FMU's printf arguments are not substituted.
     """
 
-    def __init__(self, target: FmiLog | None = None):
+    def __init__(self, target: FmiLog | None = None, instance_name: str = ""):
         self.target = target
         self.fatal = False  # the instance has logged fmi2Fatal: no FMI call is allowed on it any more
+        self.instance_name = instance_name  # FMI 3.0's logger is not told which instance logs
+        self._callbacks = None
 
-        def logger(_environment, instance_name, status, category, message):
-            if status == FATAL:
-                self.fatal = True
-            target = self.target
-            if target is not None:
-                target.add(LogMessage(_text(instance_name), int(status), _text(category), _text(message)))
+    def log(self, instance_name, status, category, message) -> None:
+        if status == FATAL:
+            self.fatal = True
+        target = self.target
+        if target is not None:
+            target.add(LogMessage(_text(instance_name), int(status), _text(category), _text(message)))
 
-        self._logger = fmi2CallbackLoggerTYPE(logger)
-        self.callbacks = fmi2CallbackFunctions()
-        self.callbacks.logger = self._logger
-        self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    @property
+    def callbacks(self) -> fmi2CallbackFunctions:
+        """The fmi2CallbackFunctions of an FMI 2.0 instance (made once, kept as long as this relay)."""
+        if self._callbacks is None:
+            def logger(_environment, instance_name, status, category, message):
+                self.log(instance_name, status, category, message)
+
+            self._logger = fmi2CallbackLoggerTYPE(logger)
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = self._logger
+            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        return self._callbacks
+
+    def fmi3_logger(self, _environment, status, category, message) -> None:
+        """The fmi3LogMessageCallback of an FMI 3.0 instance (FMPy wraps it in a C thunk it keeps)."""
+        self.log(self.instance_name, status, category, message)

@@ -51,10 +51,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmpy import read_model_description
-from fmpy.fmi2 import FMU2Slave, fmi2Fatal
+from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Fatal
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 
 from harness.cosim.archive import extract_archive
 from harness.cosim.fmi_log import FmiLog, LogRelay
+from harness.cosim.system import CO_SIMULATION, MODEL_EXCHANGE
 
 RACY_SECONDS = 2.0
 MAX_IDLE_PER_NAME = 4  # more idle instances of one FMU and name than this are freed when given back
@@ -85,22 +87,39 @@ class LoadedFmu:
     variables: dict
     outputs: list
     feedthrough_inputs: frozenset
-    can_roll_back: bool
     modules: frozenset  # Python modules the FMU ships in resources/
-    idle: dict = field(default_factory=dict)  # instance name -> [PooledInstance]
+    idle: dict = field(default_factory=dict)  # (interface, instance name) -> [PooledInstance]
 
     @property
-    def model_identifier(self) -> str:
-        return self.description.coSimulation.modelIdentifier
+    def fmi_version(self) -> str:
+        return "3.0" if self.description.fmiVersion.startswith("3") else "2.0"
+
+    @property
+    def interfaces(self) -> tuple[str, ...]:
+        """The interfaces the FMU has: "CoSimulation", "ModelExchange" or both."""
+        return tuple(name for name, element in ((CO_SIMULATION, self.description.coSimulation),
+                                               (MODEL_EXCHANGE, self.description.modelExchange))
+                     if element is not None)
+
+    def interface_element(self, interface: str):
+        return self.description.coSimulation if interface == CO_SIMULATION else self.description.modelExchange
+
+    def model_identifier(self, interface: str = CO_SIMULATION) -> str:
+        return self.interface_element(interface).modelIdentifier
+
+    def can_roll_back(self, interface: str = CO_SIMULATION) -> bool:
+        element = self.interface_element(interface)
+        return element is not None and bool(element.canGetAndSetFMUstate)
 
 
 @dataclass(eq=False)
 class PooledInstance:
     fmu: LoadedFmu
     name: str
-    slave: FMU2Slave
+    slave: object  # FMU2Slave, FMU2Model, FMU3Slave or FMU3Model
     relay: LogRelay
     uses: int = 0
+    interface: str = CO_SIMULATION
 
 
 @dataclass
@@ -168,8 +187,10 @@ class _Registry:
             description = read_model_description(str(folder / "modelDescription.xml"))
         except Exception as error:  # noqa: BLE001 - anything fmpy cannot read is not an FMU for us
             raise FmuLoadError(f"{str(given)!r} is not a readable FMU: {error}") from error
-        if description.coSimulation is None:
-            raise FmuLoadError(f"{str(given)!r} has no Co-Simulation interface")
+        if description.coSimulation is None and description.modelExchange is None:
+            raise FmuLoadError(f"{str(given)!r} has neither a Co-Simulation nor a Model Exchange interface")
+        if not (description.fmiVersion.startswith("2.") or description.fmiVersion.startswith("3.")):
+            raise FmuLoadError(f"{str(given)!r} is an FMI {description.fmiVersion} FMU; allowed: FMI 2.0 and 3.0")
         self.counters.loads += 1
         return LoadedFmu(
             path=resolved,
@@ -179,7 +200,6 @@ class _Registry:
             variables={v.name: v for v in description.modelVariables},
             outputs=[v for v in description.modelVariables if v.causality == "output"],
             feedthrough_inputs=_feedthrough_inputs(description),
-            can_roll_back=bool(description.coSimulation.canGetAndSetFMUstate),
             modules=_shipped_modules(folder / "resources"),
         )
 
@@ -208,14 +228,17 @@ class _Registry:
 
     # --- instances ------------------------------------------------------------------------------------
 
-    def acquire(self, fmu: LoadedFmu, name: str, log: FmiLog) -> PooledInstance:
-        """An instance in the state "instantiated" (fresh, or an idle one reset), logging into ``log``."""
+    def acquire(self, fmu: LoadedFmu, name: str, log: FmiLog, interface: str = CO_SIMULATION) -> PooledInstance:
+        """An instance of ``interface`` in the state "instantiated" (fresh, or an idle one reset), logging into
+        ``log``."""
+        if interface not in fmu.interfaces:
+            raise FmuLoadError(f"{str(fmu.path)!r} has no {interface} interface (it has: {', '.join(fmu.interfaces)})")
         while True:
             with self.lock:
-                waiting = fmu.idle.get(name)
+                waiting = fmu.idle.get((interface, name))
                 instance = waiting.pop() if waiting else None
             if instance is None:
-                return self._instantiate(fmu, name, log)
+                return self._instantiate(fmu, name, log, interface)
             instance.relay.target = log
             try:
                 instance.slave.reset()
@@ -232,19 +255,31 @@ class _Registry:
                 self.counters.resets += 1
             return instance
 
-    def _instantiate(self, fmu: LoadedFmu, name: str, log: FmiLog) -> PooledInstance:
-        relay = LogRelay(log)
+    def _instantiate(self, fmu: LoadedFmu, name: str, log: FmiLog, interface: str) -> PooledInstance:
+        relay = LogRelay(log, instance_name=name)
+        kinds = {("2.0", CO_SIMULATION): FMU2Slave, ("2.0", MODEL_EXCHANGE): FMU2Model,
+                 ("3.0", CO_SIMULATION): FMU3Slave, ("3.0", MODEL_EXCHANGE): FMU3Model}
         with self.lock:
             _drop_foreign_modules(fmu)
-            slave = FMU2Slave(guid=fmu.description.guid, unzipDirectory=str(fmu.folder),
-                              modelIdentifier=fmu.model_identifier, instanceName=name)
+            token = fmu.description.guid if fmu.fmi_version == "2.0" else fmu.description.instantiationToken
+            slave = kinds[fmu.fmi_version, interface](guid=token, unzipDirectory=str(fmu.folder),
+                                                      modelIdentifier=fmu.model_identifier(interface),
+                                                      instanceName=name)
             try:
-                slave.instantiate(loggingOn=True, callbacks=relay.callbacks)
+                if fmu.fmi_version == "2.0":
+                    slave.instantiate(loggingOn=True, callbacks=relay.callbacks)
+                elif interface == CO_SIMULATION:  # no event mode: the FMU handles its events inside doStep
+                    early = bool(fmu.description.coSimulation.mightReturnEarlyFromDoStep)
+                    slave.instantiate(loggingOn=True, eventModeUsed=False, earlyReturnAllowed=early,
+                                      logMessage=relay.fmi3_logger)
+                else:
+                    slave.instantiate(loggingOn=True, logMessage=relay.fmi3_logger)
             finally:  # a failed fmi2Instantiate has taken the reference too once the module was imported
                 _drop_repeated_path(str(fmu.folder / "resources"))
-                compensate_pythonfmu_dict_release(fmu.folder / "resources")
+                if fmu.fmi_version == "2.0":
+                    compensate_pythonfmu_dict_release(fmu.folder / "resources")
             self.counters.instantiations += 1
-        return PooledInstance(fmu, name, slave, relay, uses=1)
+        return PooledInstance(fmu, name, slave, relay, uses=1, interface=interface)
 
     def give_back(self, instance: PooledInstance) -> None:
         """Return an instance that is terminated (or failed with an error other than fatal)."""
@@ -253,7 +288,7 @@ class _Registry:
             self.discard(instance)
             return
         with self.lock:
-            waiting = instance.fmu.idle.setdefault(instance.name, [])
+            waiting = instance.fmu.idle.setdefault((instance.interface, instance.name), [])
             if len(waiting) < MAX_IDLE_PER_NAME and self._still_current(instance.fmu):
                 waiting.append(instance)
             else:
@@ -270,7 +305,7 @@ class _Registry:
 
     def _free(self, instance: PooledInstance) -> None:
         try:
-            instance.slave.fmi2FreeInstance(instance.slave.component)
+            free_instance(instance.slave)
         except Exception:  # noqa: BLE001 - nothing more can be done with it
             pass
         self.counters.frees += 1
@@ -325,6 +360,12 @@ def idle_instances() -> int:
 
 
 # --- helpers ------------------------------------------------------------------------------------------
+
+
+def free_instance(slave) -> None:
+    """fmi2FreeInstance or fmi3FreeInstance (FMPy's ``freeInstance`` would also unload the library)."""
+    free = getattr(slave, "fmi3FreeInstance", None) or slave.fmi2FreeInstance
+    free(slave.component)
 
 
 def _process_identity(pid: int) -> str:

@@ -23,52 +23,63 @@ no location, like the masters this one is compared with.
 
 from __future__ import annotations
 
-import atexit
 import ctypes
 import math
 import threading
 import time
 import warnings
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import pythonfmu  # noqa: F401 - see below
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (
-    FMU2Slave,
-    fmi2Boolean,
-    fmi2Discard,
-    fmi2Error,
-    fmi2False,
-    fmi2FMUstate,
-    fmi2Integer,
-    fmi2Pending,
-    fmi2Real,
-    fmi2String,
-    fmi2Terminated,
-    fmi2ValueReference,
-    fmi2Warning,
-)
 
 from harness.cosim import events, fmu_cache
+from harness.cosim.exit_guard import release, release_exit_guard  # noqa: F401 - re-exported
 from harness.cosim.fmi_log import FmiLog
+from harness.cosim.instances import FmuInstance, InstanceError, open_instance
+from harness.cosim.instances.base import SimulationEnded
+from harness.cosim.instances.integrators import IntegratorOptions
+from harness.cosim.system import (  # noqa: F401 - re-exported: a System is built from these
+    CO_SIMULATION,
+    MODEL_EXCHANGE,
+    Connection,
+    EventIndicator,
+    Instance,
+    ParameterBinding,
+    System,
+    split,
+)
+from harness.cosim.variables import (  # noqa: F401 - re-exported
+    INDICATOR_FAMILIES,
+    INDICATOR_TYPES,
+    allowed_values,
+    article,
+    connectable,
+    family,
+    settable,
+    typed_start_value,
+)
+from harness.cosim.variables import size as variable_size
 
 # Every PythonFMU FMU ships a copy of pythonfmu in its resources/ and imports it by that name when it is
 # instantiated. Importing the installed package first makes every FMU in this process use it, and keeps
 # build_fmu.py from picking up a copy without binaries (it would then build FMUs that cannot run).
 
+FMI_STATUS = {2: "fmiDiscard", 3: "fmiError", 4: "fmiFatal", 5: "fmiPending"}
 MAX_EVENTS_AT_ONE_INSTANT = 20
 MAX_STEPS = 10_000_000  # communication steps a run may take, by default (Master(max_steps=...), --max-steps)
 HANG_GRACE_SECONDS = 2.0  # how long a stop request waits for an FMU call to return before escalating
 
 
 class _Terminated(Exception):
-    """An FMU asked to end the simulation (fmi2Discard from doStep, fmi2Terminated true) at ``time``."""
+    """An FMU asked to end the simulation at ``time`` (its last successful time; ``step_start`` where it cannot
+    say), in the step from ``step_start``: fmi2Discard from doStep with fmi2Terminated true, FMI 3.0's
+    terminateSimulation."""
 
-    def __init__(self, instance: str, time: float):
+    def __init__(self, instance: str, time: float, step_start: float, how: str):
         super().__init__(instance, time)
-        self.instance, self.time = instance, time
+        self.instance, self.time, self.step_start, self.how = instance, time, step_start, how
 
 
 class MasterError(RuntimeError):
@@ -89,48 +100,6 @@ class StartValueError(MasterError, ValueError):
 class _Interrupted(BaseException):
     """Raised asynchronously in the simulating thread by the watchdog, inside an FMU call that does not
     return (PythonFMU runs the slave's Python code in that thread, where it can be raised)."""
-
-
-@dataclass(frozen=True)
-class Instance:
-    name: str
-    fmu: Path | str
-    start_values: dict[str, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Connection:
-    source: str  # "instance.output"
-    target: str  # "instance.input"
-
-
-@dataclass(frozen=True)
-class ParameterBinding:
-    """A (calculated) parameter of one instance that sets a parameter of another at initialization."""
-
-    source: str
-    target: str
-
-
-@dataclass(frozen=True)
-class EventIndicator:
-    """A state event where ``variable - level`` changes sign (Integer/Boolean: where it changes)."""
-
-    variable: str  # "instance.output"
-    direction: int = 0  # +1 rising, -1 falling, 0 both
-    level: float = 0.0
-
-
-@dataclass(frozen=True)
-class System:
-    instances: list[Instance]
-    connections: list[Connection] = field(default_factory=list)
-    indicators: list[EventIndicator] = field(default_factory=list)
-    time_events: list[str] = field(default_factory=list)  # outputs holding an absolute next-event time
-    bindings: list[ParameterBinding] = field(default_factory=list)
-    # outputs holding the absolute time of the first event the FMU located inside its last step (anything
-    # outside the step: none); tried first, and verified, when a crossing is located
-    event_hints: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -182,48 +151,12 @@ class SimulationResult:
         return self.values[name]
 
 
-def release(slave: FMU2Slave) -> None:
-    """fmi2Terminate and fmi2FreeInstance, then ``release_exit_guard``; the library stays loaded."""
-    try:
-        slave.terminate()
-    finally:
-        slave.fmi2FreeInstance(slave.component)
-        release_exit_guard(slave)
-
-
-def release_exit_guard(slave: FMU2Slave) -> None:
-    """Have Python's exit empty the static ``PyState`` pointer of a PythonFMU 0.7.0 binary (other FMUs:
-    nothing to do), once per library.
-
-    Such a library is never unloaded, and at process exit that pointer is freed by one destructor and then
-    written by another (README, Known limits); calling the exported ``finalizePythonInterpreter`` first, while
-    Python finalizes, leaves both with nothing to do.  Not at once: called after every freed instance while
-    the process goes on, it made the garbage collector crash later (a test session segfaulted in 3 of 3 runs).
-    """
-    release_guard = getattr(slave.dll, "finalizePythonInterpreter", None)
-    if release_guard is not None and id(slave.dll) not in _GUARDED_LIBRARIES:
-        _GUARDED_LIBRARIES[id(slave.dll)] = slave.dll  # kept: the library stays loaded anyway
-        release_guard.restype = None
-        atexit.register(release_guard)
-
-
-_GUARDED_LIBRARIES: dict[int, object] = {}
-
-
-def _split(qualified: str) -> tuple[str, str]:
-    instance, dot, variable = qualified.partition(".")
-    if not dot:
-        raise ValueError(f"{qualified!r} must be written instance.variable")
-    return instance, variable
-
-
-INT32 = (-2**31, 2**31 - 1)
-
 # What the master is doing when it calls FMUs for all instances at once (for the watchdog's messages).
-_EXCHANGE = (None, "the exchange of outputs to inputs (fmi2Get/fmi2Set)")
-_SAVE = (None, "fmi2GetFMUstate")
-_RESTORE = (None, "fmi2SetFMUstate")
-_FREE = (None, "fmi2FreeFMUstate")
+_EXCHANGE = (None, "the exchange of outputs to inputs (fmiGet/fmiSet)")
+_SAVE = (None, "fmiGetFMUState")
+_RESTORE = (None, "fmiSetFMUState")
+_FREE = (None, "fmiFreeFMUState")
+_split = split
 
 
 def time_epsilon(t: float) -> float:
@@ -237,351 +170,6 @@ def _describe(activity: tuple) -> str:
     if step:
         call = f"{call}(t={step[0]!r}, h={step[1]!r})"
     return f"the master was in {call}" if name is None else f"instance {name!r} was in {call}"
-
-
-def settable(variable) -> bool:
-    """Whether FMI 2.0 lets a master set ``variable`` before or during initialization: a parameter or input,
-    or any variable with initial exact or approx, but never a constant or a calculated parameter."""
-    if variable.variability == "constant" or variable.causality == "calculatedParameter":
-        return False
-    return variable.causality in ("parameter", "input") or variable.initial in ("exact", "approx")
-
-
-def connectable(variable) -> bool:
-    """Whether a connection may set ``variable`` between steps: an input, or a tunable parameter (FMI 2.0
-    lets a master set nothing else after initialization)."""
-    return variable.causality == "input" or (variable.causality == "parameter" and variable.variability == "tunable")
-
-
-INDICATOR_TYPES = ("Real", "Integer", "Enumeration", "Boolean")  # what an event indicator may be
-
-
-def article(word: str) -> str:
-    return "an" if word[:1] in "aeiou" else "a"
-
-
-def _typed_start_value(kind: str, value):
-    """``value`` as a start value of an FMI variable of type ``kind``, or None if it does not fit."""
-    if kind in ("Integer", "Enumeration"):
-        if isinstance(value, bool):
-            return None
-        try:
-            number = float(value) if not isinstance(value, int) else value
-        except (TypeError, ValueError):
-            return None
-        if isinstance(number, float) and not (math.isfinite(number) and number.is_integer()):
-            return None
-        number = int(number)
-        return number if INT32[0] <= number <= INT32[1] else None
-    if kind == "Boolean":
-        if isinstance(value, str):
-            return {"true": True, "false": False, "1": True, "0": False}.get(value.strip().lower())
-        if isinstance(value, (bool, int, float)) and value in (0, 1):
-            return bool(value)
-        return None
-    if kind == "String":
-        return value if isinstance(value, str) else None
-    if kind == "Real":
-        if isinstance(value, bool):
-            return None
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            return None
-        return number if math.isfinite(number) else None
-    return value
-
-
-class _Slave:
-    """One FMU instance: FMU2Slave plus its variables, log and call counter."""
-
-    FMI_CALLS = ("doStep", "getReal", "setReal", "getInteger", "setInteger", "getBoolean", "setBoolean",
-                 "getFMUstate", "setFMUstate", "freeFMUstate")
-
-    def __init__(self, spec: Instance, log: FmiLog, profile: bool = False):
-        try:
-            fmu = fmu_cache.load(spec.fmu)
-        except fmu_cache.FmuLoadError as error:
-            raise MasterError(f"instance {spec.name!r}: {error}") from error
-        self.name = spec.name
-        self.path = Path(spec.fmu)
-        self.description = fmu.description
-        self.variables = fmu.variables
-        self.can_roll_back = fmu.can_roll_back
-        self.feedthrough_inputs = fmu.feedthrough_inputs
-        self.outputs = fmu.outputs
-        self.do_step_calls = 0
-        self.failed_fatally = False  # after fmi2Fatal no other call is allowed, not even fmi2FreeInstance
-        self.log = log
-        try:
-            self._instance = fmu_cache.acquire(fmu, spec.name, log)
-        except Exception as error:  # noqa: BLE001 - a missing binary, a refused instantiation, ...
-            told = " | ".join(str(m) for m in log.problems(spec.name))
-            raise MasterError(f"instance {spec.name!r}: cannot load {str(self.path)!r}: {error}"
-                              + (f"; FMU log: {told}" if told else "")) from error
-        self.slave = self._instance.slave
-        release_exit_guard(self.slave)  # registered at exit once per library
-        self.fmu_seconds = 0.0  # time spent inside FMU calls (through FMPy), when profiling
-        self.fmu_calls = 0
-        self.profile = profile
-        if profile:
-            for name in self.FMI_CALLS:
-                setattr(self.slave, name, self._timed(getattr(self.slave, name)))
-        unsupported = sorted({v.type for v in self.outputs} - set(self._GET))
-        if unsupported:
-            self.close()
-            raise MasterError(f"{self.name}: outputs of type {', '.join(unsupported)} are not supported")
-        # What the master reads once per exchange: the outputs (recorded; ``read_values``, in the order of
-        # feedthrough), then any other variable it watches (an indicator that is a local: ``read_others``, after
-        # every input is set, as FMI declares no dependencies for them).  Both fill ``values`` in place.
-        self.observed = list(self.outputs)
-        self._with_outputs: set[int] = set(range(len(self.outputs)))  # other positions read with the outputs
-        self.values: list = []
-        self._make_readers()
-        self.do_step = self._make_do_step()
-        self.save_state, self.restore_state, self.free_state = self._make_state_calls()
-
-    def asks_to_terminate(self) -> bool:
-        """After fmi2Discard: whether the FMU wants the simulation to end (fmi2GetBooleanStatus(fmi2Terminated);
-        an FMU that cannot say does not)."""
-        try:
-            return bool(self.slave.getBooleanStatus(fmi2Terminated))
-        except Exception:  # noqa: BLE001 - the status function is optional in effect (PythonFMU: fmi2Error)
-            return False
-
-    def close(self) -> None:
-        """fmi2Terminate, and give the instance back to the process's pool (fmu_cache) for reuse."""
-        for name in self.FMI_CALLS:  # the profiling wrappers belong to this run only
-            self.slave.__dict__.pop(name, None)
-        if self.failed_fatally or self._instance.relay.fatal:  # no FMI call is allowed after fmi2Fatal
-            fmu_cache.discard(self._instance)
-            return
-        try:
-            self.slave.terminate()
-        except Exception:  # noqa: BLE001 - an instance that failed may refuse to terminate; fmi2Reset decides
-            pass
-        fmu_cache.give_back(self._instance)
-
-    def _timed(self, call):
-        def timed(*args, **kwargs):
-            self.fmu_calls += 1
-            started = time.perf_counter()
-            try:
-                return call(*args, **kwargs)
-            finally:
-                self.fmu_seconds += time.perf_counter() - started
-
-        return timed
-
-    def variable(self, name: str):
-        if name not in self.variables:
-            import difflib
-
-            close = difflib.get_close_matches(name, list(self.variables), n=4, cutoff=0.5)
-            hint = f"; close names: {', '.join(close)}" if close else ""
-            raise MasterError(f"instance {self.name!r} ({self.path.name}) has no variable {name!r}{hint}")
-        return self.variables[name]
-
-    def get(self, name: str):
-        return self.reader(name)()
-
-    def set(self, name: str, value) -> None:
-        self.writer(name)(value)
-
-    # The stepping loop reads and writes one variable or one batch at a time, thousands of times per run:
-    # each call below fills ctypes arrays made once and calls the library's function directly, with FMPy's
-    # status check (FMICallException above fmi2Warning).  With profiling on they go through FMPy's methods,
-    # which the profiler times.
-
-    _GET = {"Real": ("fmi2GetReal", fmi2Real), "Integer": ("fmi2GetInteger", fmi2Integer),
-            "Enumeration": ("fmi2GetInteger", fmi2Integer), "Boolean": ("fmi2GetBoolean", fmi2Boolean),
-            "String": ("fmi2GetString", fmi2String)}
-    _SET = {"Real": ("fmi2SetReal", fmi2Real, float), "Integer": ("fmi2SetInteger", fmi2Integer, int),
-            "Enumeration": ("fmi2SetInteger", fmi2Integer, int),
-            "Boolean": ("fmi2SetBoolean", fmi2Boolean, lambda value: 1 if value else 0),
-            "String": ("fmi2SetString", fmi2String, lambda value: str(value).encode("utf-8"))}
-
-    def _direct(self, function: str):
-        call, component = self.slave._functions[function], self.slave.component
-
-        def checked(*args):
-            status = call(component, *args)
-            if status > fmi2Warning:
-                raise FMICallException(function=function, status=status)
-
-        return checked
-
-    def _typed_get(self, kind: str):
-        """FMPy's method that reads a list of value references of one type (the profiled path)."""
-        if kind not in self._GET:
-            raise MasterError(f"{self.name}: variables of type {kind} are not supported")
-        return {"Real": self.slave.getReal, "Boolean": self.slave.getBoolean,
-                "String": self.slave.getString}.get(kind, self.slave.getInteger)
-
-    def reader(self, name: str):
-        """A call without arguments that reads one variable (resolved once, for the stepping loop)."""
-        v = self.variable(name)
-        if v.type not in self._GET:
-            raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
-        if self.profile:
-            get, refs = self._typed_get(v.type), [v.valueReference]
-            if v.type == "Boolean":
-                return lambda: bool(get(refs)[0])
-            if v.type == "String":  # FMPy's getString gives bytes
-                return lambda: (get(refs)[0] or b"").decode("utf-8")
-            return lambda: get(refs)[0]
-        function, ctype = self._GET[v.type]
-        call, ref, value = self._direct(function), (fmi2ValueReference * 1)(v.valueReference), (ctype * 1)()
-
-        def read():
-            call(ref, 1, value)
-            return value[0]
-
-        if v.type == "Boolean":
-            return lambda: bool(read())
-        if v.type == "String":  # the FMU owns the text only until its next call: copied at once
-            return lambda: (read() or b"").decode("utf-8")
-        return read
-
-    def writer(self, name: str):
-        v = self.variable(name)
-        if v.type not in self._SET:
-            raise MasterError(f"{self.name}.{name}: type {v.type} is not supported")
-        function, ctype, cast = self._SET[v.type]
-        if self.profile:
-            put = getattr(self.slave, "s" + function[5:])  # setReal, setInteger, setBoolean, setString
-            refs = [v.valueReference]
-            if v.type == "String":  # FMPy encodes it
-                return lambda value: put(refs, [str(value)])
-            return lambda value: put(refs, [cast(value)])
-        call, component = self.slave._functions[function], self.slave.component
-        ref, slot = (fmi2ValueReference * 1)(v.valueReference), (ctype * 1)()
-
-        def write(value):
-            slot[0] = cast(value)
-            status = call(component, ref, 1, slot)
-            if status > fmi2Warning:
-                raise FMICallException(function=function, status=status)
-
-        return write
-
-    def _batch_reader(self, kind: str, refs: list[int]):
-        if self.profile:
-            get = self._typed_get(kind)
-            if kind == "String":  # FMPy's getString gives bytes
-                return lambda: [(text or b"").decode("utf-8") for text in get(refs)]
-            return lambda: get(refs)
-        function, ctype = self._GET[kind]
-        call, n = self._direct(function), len(refs)
-        references, values = (fmi2ValueReference * n)(*refs), (ctype * n)()
-
-        def read():
-            call(references, n, values)
-            return values[:]
-
-        if kind == "String":
-            return lambda: [(text or b"").decode("utf-8") for text in read()]
-        return read
-
-    def observe(self, name: str, with_outputs: bool = False) -> int:
-        """The position of variable ``name`` in ``values``, added to what is read if it is not an output: with
-        the outputs (``read_values``; a connection's source) or after the exchange (``read_others``)."""
-        position = next((i for i, v in enumerate(self.observed) if v.name == name), None)
-        if position is None:
-            self.observed.append(self.variable(name))
-            position = len(self.observed) - 1
-        if with_outputs:
-            self._with_outputs.add(position)
-        self._make_readers()
-        return position
-
-    def _make_readers(self) -> None:
-        self.values[:] = [None] * len(self.observed)
-        others = [i for i in range(len(self.observed)) if i not in self._with_outputs]
-        self.read_values = self._values_reader(sorted(self._with_outputs))
-        self.read_others = self._values_reader(others) if others else None
-
-    def _values_reader(self, positions):
-        """A call that reads the observed variables at ``positions``, one FMI call per type, into ``values`` (in
-        place: the master binds the list once) and returns it."""
-        positions_of: dict[str, list[int]] = {}
-        for position in positions:
-            positions_of.setdefault(self.observed[position].type, []).append(position)
-        values = self.values
-        if self.profile:
-            batches = [(self._batch_reader(kind, [self.observed[i].valueReference for i in positions]), positions)
-                       for kind, positions in positions_of.items()]
-
-            def read_profiled():
-                for read, positions in batches:
-                    for position, value in zip(positions, read()):
-                        values[position] = value
-                return values
-
-            return read_profiled
-        # The stepping loop's hottest path: one frame per instance, the library's functions called directly.
-        component, direct = self.slave.component, []
-        for kind, positions in positions_of.items():
-            function, ctype = self._GET[kind]
-            n = len(positions)
-            contiguous = positions == list(range(positions[0], positions[0] + n)) and kind != "String"
-            direct.append((self.slave._functions[function], (fmi2ValueReference * n)(
-                *[self.observed[i].valueReference for i in positions]), n, (ctype * n)(), function,
-                slice(positions[0], positions[0] + n) if contiguous else positions, kind == "String"))
-
-        def read_values():
-            for call, references, n, array, function, where, is_text in direct:
-                status = call(component, references, n, array)
-                if status > fmi2Warning:
-                    raise FMICallException(function=function, status=status)
-                if where.__class__ is slice:
-                    values[where] = array
-                else:  # the FMU owns a text only until its next call: copied at once
-                    for position, value in zip(where, array):
-                        values[position] = (value or b"").decode("utf-8") if is_text else value
-            return values
-
-        return read_values
-
-    def _make_state_calls(self):
-        """fmi2GetFMUstate (returns the state), fmi2SetFMUstate and fmi2FreeFMUstate as direct calls."""
-        if self.profile or not self.can_roll_back:
-            return self.slave.getFMUstate, self.slave.setFMUstate, self.slave.freeFMUstate
-        functions, component, byref = self.slave._functions, self.slave.component, ctypes.byref
-        get, free = functions["fmi2GetFMUstate"], functions["fmi2FreeFMUstate"]
-
-        def save():
-            state = fmi2FMUstate()
-            status = get(component, byref(state))
-            if status > fmi2Warning:
-                raise FMICallException(function="fmi2GetFMUstate", status=status)
-            return state
-
-        def release(state):
-            status = free(component, byref(state))
-            if status > fmi2Warning:
-                raise FMICallException(function="fmi2FreeFMUstate", status=status)
-
-        return save, self._direct("fmi2SetFMUstate"), release
-
-    def _make_do_step(self):
-        """doStep(t, h), counted."""
-        if self.profile:
-            def do_step_profiled(t, h):
-                self.do_step_calls += 1
-                self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h,
-                                  noSetFMUStatePriorToCurrentPoint=False)
-
-            return do_step_profiled
-        call, component = self.slave._functions["fmi2DoStep"], self.slave.component
-
-        def do_step(t, h):
-            self.do_step_calls += 1
-            status = call(component, t, h, fmi2False)
-            if status > fmi2Warning:
-                raise FMICallException(function="fmi2DoStep", status=status)
-
-        return do_step
 
 
 class Master:
@@ -602,7 +190,7 @@ class Master:
 
     def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False,
                  profile: bool = False, timeout: float | None = None, max_steps: int = MAX_STEPS,
-                 on_hang=None):
+                 on_hang=None, integrator: IntegratorOptions | None = None):
         if not (math.isfinite(step) and step > 0):
             raise ValueError(f"step = {step!r}; allowed: a finite communication step > 0 s")
         if not (math.isfinite(tolerance) and tolerance > 0):
@@ -622,7 +210,8 @@ class Master:
         self.timeout = timeout
         self.max_steps = max_steps
         self.on_hang = on_hang
-        self.slaves: dict[str, _Slave] = {}
+        self.integrator = integrator if integrator is not None else IntegratorOptions()
+        self.slaves: dict[str, FmuInstance] = {}
         self.rows: list[tuple] = []
         self._activity = None  # (instance, FMU call) while inside one, else None; read by the watchdog
         self._stop_reason: str | None = None
@@ -734,8 +323,21 @@ class Master:
         names = [spec.name for spec in self.system.instances]
         if len(set(names)) != len(names):
             raise MasterError(f"instance names must be unique: {names}")
+        options = self.integrator.as_kwargs()
         for spec in self.system.instances:
-            self.slaves[spec.name] = _Slave(spec, self.log, self.profile)
+            try:
+                slave = open_instance(spec, self.log, self.profile, options)
+            except InstanceError as error:
+                raise MasterError(str(error)) from error
+            self.slaves[spec.name] = slave
+            release_exit_guard(slave.slave)  # registered at exit once per library
+        try:
+            self._plan()
+        except InstanceError as error:
+            raise MasterError(str(error)) from error
+
+    def _plan(self) -> None:
+        """Resolve every name of the system once: what is connected, watched and recorded, in which order."""
         self.connections = [(self._ref(c.source, "output"), self._ref(c.target, "input"))
                             for c in self.system.connections]
         self.indicators = [(self._ref(i.variable, "output"), i) for i in self.system.indicators]
@@ -748,19 +350,22 @@ class Master:
                     f"a connection into {target.name}.{variable}: it is {article(declared.variability)} "
                     f"{declared.variability} {declared.causality}, which FMI lets a master set only before the run "
                     f"(give it as a start value); connections go into inputs and tunable parameters")
-        for what, refs, allowed in (("an event indicator", [ref for ref, _ in self.indicators], INDICATOR_TYPES),
-                                    ("a time-event source", self.time_sources, ("Real",)),
+        for what, refs, allowed in (("an event indicator", [ref for ref, _ in self.indicators], INDICATOR_FAMILIES),
+                                    ("a time-event source", self.time_sources, ("real",)),
                                     ("an event hint", [self._ref(name, "output") for name in self.system.event_hints],
-                                     ("Real",))):
+                                     ("real",))):
             for slave, variable in refs:
-                kind = slave.variable(variable).type
-                if kind not in allowed:
-                    raise MasterError(f"{slave.name}.{variable} is a {kind} and cannot be {what}; allowed: "
-                                      f"{', '.join(allowed)}")
-        # Every value the loop needs is read once per exchange (``_Slave.read_values``) and taken from there.
+                declared = slave.variable(variable)
+                if family(declared.type) not in allowed or declared.dimensions:
+                    kinds = "Real (Float64, Float32)" if allowed == ("real",) else "a scalar of a Real, Integer, " \
+                        "Enumeration or Boolean type"
+                    raise MasterError(f"{slave.name}.{variable} is {article(declared.type)} {declared.type}"
+                                      f"{' array' if declared.dimensions else ''} and cannot be {what}; allowed: "
+                                      f"{kinds}")
+        # Every value the loop needs is read once per exchange (``FmuInstance.read_values``) and taken from there.
         self._indicator_reads = [
             (indicator.variable, slave.values, slave.observe(variable), indicator.level, indicator.direction,
-             slave.variable(variable).type == "Real")
+             family(slave.variable(variable).type) == "real")
             for (slave, variable), indicator in self.indicators
         ]
         self._time_reads = [(f"{slave.name}.{variable}", slave.values, slave.observe(variable))
@@ -769,20 +374,28 @@ class Master:
                             (self._ref(name, "output") for name in self.system.event_hints)]
         self._exchange_plan = self._plan_exchange()
         self._slave_list = list(self.slaves.values())
+        # Instances that may stop at an event of their own step first, so that the others step straight to it.
+        self._step_order = sorted(self._slave_list, key=lambda s: not s.may_stop_early)
+        self._stopping_early = [s for s in self._slave_list if s.may_stop_early]
+        self._announcing = [s for s in self._slave_list if s.announces_time_events]  # Model Exchange
         self._other_reads = [(slave, slave.read_others) for slave in self._slave_list if slave.read_others]
-        self._row_parts = [(slave.name, slave.values, len(slave.outputs)) for slave in self._slave_list]
+        self._row_parts = [(slave.name, slave.values, len(slave.outputs), slave.array_outputs, slave.row_values)
+                           for slave in self._slave_list]
         self.roll_back = not self.fixed_step and bool(self.indicators)
         if self.roll_back:
             blind = [s.name for s in self.slaves.values() if not s.can_roll_back]
             if blind:
                 warnings.warn(
-                    f"FMU instance(s) {blind} cannot get and set their state (canGetAndSetFMUstate=false): "
+                    f"FMU instance(s) {blind} cannot get and set their state (canGetAndSetFMUState=false): "
                     "state events are detected at communication points only, up to one step late",
-                    stacklevel=3,
+                    stacklevel=4,
                 )
                 self.roll_back = False
+        # Two instances that may stop early: the first may have to go back to where the second stopped.
+        self._saves_states = self.roll_back or (
+            len(self._stopping_early) > 1 and all(s.can_roll_back for s in self._stopping_early))
 
-    def _ref(self, qualified: str, causality: str) -> tuple[_Slave, str]:
+    def _ref(self, qualified: str, causality: str) -> tuple[FmuInstance, str]:
         instance, variable = _split(qualified)
         if instance not in self.slaves:
             raise MasterError(f"{qualified!r} names instance {instance!r}; instances: {list(self.slaves)}")
@@ -837,14 +450,17 @@ class Master:
         return plan
 
     def _initialize(self, t0: float, stop: float) -> None:
-        for slave in self.slaves.values():
-            self._call(slave, "setup experiment", lambda s: s.slave.setupExperiment(startTime=t0, stopTime=stop))
-            self._call(slave, "enter initialization mode", lambda s: s.slave.enterInitializationMode())
         for spec in self.system.instances:
             slave = self.slaves[spec.name]
-            for name, value in self._start_values[spec.name].items():
-                self._call(slave, f"setting start value {name} = {value!r}",
-                           lambda s, name=name, value=value: s.set(name, value))
+            values = self._start_values[spec.name]
+            for phase in ("instantiated", "initialization"):
+                if phase == "initialization":
+                    self._call(slave, "enter initialization mode",
+                               lambda s: s.enter_initialization(t0, stop, self.integrator.relative_tolerance))
+                for name, value in values.items():
+                    if slave.start_value_phase(name) == phase:
+                        self._call(slave, f"setting start value {name} = {value!r}",
+                                   lambda s, name=name, value=value: s.set(name, value))
         bound_targets = {_split(b.target)[0] for b in self.system.bindings}
         sources_first = sorted(self.slaves, key=lambda name: name in bound_targets)
         for name in sources_first:
@@ -854,7 +470,7 @@ class Master:
                         source, variable = self._ref(binding.source, "output")
                         target, target_variable = self._ref(binding.target, "input")
                         target.set(target_variable, source.get(variable))
-            self._call(self.slaves[name], "exit initialization mode", lambda s: s.slave.exitInitializationMode())
+            self._call(self.slaves[name], "exit initialization mode", lambda s: s.exit_initialization())
 
     # --- the loop -------------------------------------------------------------------------------------
 
@@ -891,8 +507,7 @@ class Master:
             try:
                 self._run(start_time, stop_time)
             except _Terminated as ended:  # a complete result that ends where the FMU ended it
-                self._ended_by = (f"instance {ended.instance!r} ended the simulation at t = {ended.time!r} s "
-                                  "(fmi2Discard with fmi2Terminated)")
+                self._end_where_terminated(ended)
             self.stats.loop_seconds = time.perf_counter() - started
         except StartValueError:
             raise
@@ -909,32 +524,48 @@ class Master:
                 slave.close()
         return self._result(complete=True)
 
+    def _end_where_terminated(self, ended: _Terminated) -> None:
+        """The last row where the FMU ended the simulation (its last successful time, with the values read
+        there, as FMPy's simulate_fmu records it), and who ended it."""
+        self._ended_by = f"instance {ended.instance!r} ended the simulation at t = {ended.time!r} s ({ended.how})"
+        if ended.time > ended.step_start + time_epsilon(ended.time):
+            self._read_values()
+            self._record(ended.time)
+
     def _check_start_values(self) -> None:
         """Every start value converted to its variable's type, or a ``StartValueError`` naming it: an
-        Integer or Enumeration takes a whole number in the 32-bit range, a Boolean 0, 1, true or false, a
-        Real a finite number."""
+        integer type takes a whole number in its range, a Boolean 0, 1, true or false, a Real a finite number,
+        an array one such value per element."""
         self._start_values = {}
         for spec in self.system.instances:
             slave = self.slaves[spec.name]
             typed = self._start_values[spec.name] = {}
             for name, value in spec.start_values.items():
-                variable = slave.variable(name)
+                try:
+                    variable = slave.variable(name)
+                except InstanceError as error:
+                    raise StartValueError(str(error)) from None
                 if not settable(variable):
                     names = sorted(v.name for v in slave.variables.values() if settable(v))
                     raise StartValueError(
                         f"start value {spec.name}.{name}: {spec.name}.{name} is {article(variable.causality)} "
                         f"{variable.causality} ({variable.variability}) and cannot be set; settable variables of "
                         f"{spec.name!r}: {', '.join(names)}")
-                kind = variable.type
-                converted = _typed_start_value(kind, value)
-                if converted is None:
-                    allowed = {"Integer": "a whole number from -2147483648 to 2147483647",
-                               "Enumeration": "a whole number from -2147483648 to 2147483647",
-                               "Boolean": "0, 1, true or false", "Real": "a finite number",
-                               "String": "a text"}.get(kind, "?")
-                    raise StartValueError(f"start value {spec.name}.{name} = {value!r}: {spec.name}.{name} is "
-                                          f"{'an' if kind[0] in 'AEIOU' else 'a'} {kind}; allowed: {allowed}")
-                typed[name] = converted
+                typed[name] = self._typed(spec.name, slave, variable, value)
+
+    def _typed(self, instance: str, slave: FmuInstance, variable, value):
+        kind, count = variable.type, variable_size(variable)
+        if variable.dimensions:
+            elements = list(value) if isinstance(value, (list, tuple)) else None
+            if elements is None or len(elements) != count:
+                raise StartValueError(f"start value {instance}.{variable.name} = {value!r}: {instance}.{variable.name} "
+                                      f"is an array of {count} {kind}; allowed: a list of {count} values")
+            return [self._typed(instance, slave, _Scalar(variable), element) for element in elements]
+        converted = typed_start_value(kind, value, slave.fmi_version)
+        if converted is None:
+            raise StartValueError(f"start value {instance}.{variable.name} = {value!r}: {instance}.{variable.name} is "
+                                  f"{article(kind)} {kind}; allowed: {allowed_values(kind, slave.fmi_version)}")
+        return converted
 
     def _check_stop(self, t: float) -> None:
         if self._stop_reason is not None:
@@ -962,32 +593,34 @@ class Master:
             target, firing = grid_next, []
             if not self.fixed_step:
                 target, firing = self._next_time_events(t, grid_next)
-            saved = self._save_states() if self.roll_back else None
-            self._step_all(t, target - t)
-            self._exchange()
+            saved = self._save_states() if self._saves_states else None
+            size = self._step_all(t, target - t, saved)
+            if size < target - t:  # an instance stopped at an event of its own: every instance is there
+                target, firing = t + size, []
+            pending = self._pending_events()
+            if pending:  # a Model Exchange instance at an event it has not handled: first its left limit
+                self._read_values()
+            else:
+                self._exchange()
             new_values = self._indicator_values()
             crossing = self._first_crossing(indicator_values, new_values)
             if crossing is not None and self.roll_back:
-                target, crossing = self._locate(t, target - t, saved, indicator_values, crossing)
+                if pending:
+                    target, crossing = self._verify_at_pending(t, target - t, saved, indicator_values, crossing)
+                else:
+                    target, crossing = self._locate(t, target - t, saved, indicator_values, crossing)
                 firing = []
+                pending = self._pending_events()
                 new_values = self._indicator_values()
             if saved is not None:
                 self._free_states(saved)
             if crossing is not None:  # (in fixed-step mode: detected, not located)
-                name, direction = crossing
-                previous = [e for e in self.stats.events if e.kind == "state"][-1:]
-                # two indicators of one event may cross a few ulps apart: that is still one event
-                if not previous or target - previous[0].time > self.tolerance or self.fixed_step:
-                    self.stats.events.append(LocatedEvent(target, name, direction, "state"))
-                    repeats = 0
-                else:
-                    repeats += 1
-                    if repeats > MAX_EVENTS_AT_ONE_INSTANT:
-                        raise MasterError(f"indicator {name} crosses again and again at t = {target!r} "
-                                          "(chattering): the co-simulation cannot go on")
+                repeats = self._add_state_event(target, crossing, repeats)
             if firing:
                 self.stats.events.extend(LocatedEvent(target, name, 0, "time") for name in firing)
                 self._record(target, held={_split(name)[0] for name in firing})
+            if pending:
+                new_values, repeats = self._handle_pending(target, pending, new_values, crossing, repeats)
             t = target
             self.stats.steps += 1
             if t >= grid_next - time_epsilon(grid_next):
@@ -997,6 +630,46 @@ class Master:
             if crossing is not None:
                 self._settle_on_new_side(indicator_values, crossing)
             self._record(t)
+
+    def _add_state_event(self, when: float, crossing: tuple[str, int], repeats: int, kind: str = "state") -> int:
+        """Record a state event at ``when`` unless it is the one just recorded (two indicators of one event may
+        cross a few ulps apart: that is still one event); returns the count of such repeats."""
+        name, direction = crossing
+        previous = [e for e in self.stats.events if e.kind == "state"][-1:]
+        if not previous or when - previous[0].time > self.tolerance or self.fixed_step:
+            self.stats.events.append(LocatedEvent(when, name, direction, kind))
+            return 0
+        repeats += 1
+        if repeats > MAX_EVENTS_AT_ONE_INSTANT:
+            raise MasterError(f"indicator {name} crosses again and again at t = {when!r} "
+                              "(chattering): the co-simulation cannot go on")
+        return repeats
+
+    def _pending_events(self) -> list[FmuInstance]:
+        return [slave for slave in self._stopping_early if slave.pending_event]
+
+    def _handle_pending(self, when: float, pending: list, left_values: list, crossing, repeats: int):
+        """The event a Model Exchange instance stopped at: its left limit (the current values) recorded, the
+        event handled (event iteration), the outputs exchanged; a crossing of the master's own indicators from
+        the left to the right limit is part of that event.  Returns the indicators' right-limit values."""
+        self._record(when)
+        for slave in pending:
+            for name, direction, kind in slave.pending_descriptions():
+                if kind == "time":
+                    self.stats.events.append(LocatedEvent(when, name, 0, "time"))
+                else:
+                    repeats = self._add_state_event(when, (name, direction), repeats)
+            try:
+                self._call(slave, "the event iteration (fmiUpdateDiscreteStates)", lambda s: s.handle_event())
+            except SimulationEnded as ended:
+                raise _Terminated(slave.name, when, when, ended.how) from None
+        self._exchange()
+        right_values = self._indicator_values()
+        jump = self._first_crossing(left_values, right_values)
+        if jump is not None:
+            repeats = self._add_state_event(when, jump, repeats)
+            self._settle_on_new_side(right_values, jump)
+        return right_values, repeats
 
     def _settle_on_new_side(self, values: list[float], crossing: tuple[str, int]) -> None:
         """Right after a located crossing a Real indicator can still sit, by round-off, on its old side; it is
@@ -1009,11 +682,16 @@ class Master:
 
     def _next_time_events(self, t: float, grid_next: float) -> tuple[float, list[str]]:
         """The end of the next step (the grid point, or an earlier announced time event) and the time-event
-        sources that fire there."""
+        sources that fire there.  Model Exchange instances announce theirs themselves (nextEventTime); they
+        cut the step but are handled as the instance's own events (``_handle_pending``)."""
         after = t + time_epsilon(t)
         earliest = math.inf
         for _, values, position in self._time_reads:
             when = values[position]
+            if after < when < earliest:
+                earliest = when
+        for slave in self._announcing:
+            when = slave.next_event_time
             if after < when < earliest:
                 earliest = when
         target = earliest if earliest < grid_next - time_epsilon(grid_next) else grid_next
@@ -1023,9 +701,28 @@ class Master:
         return target, [name for name, values, position in self._time_reads
                         if values[position] > after and abs(values[position] - target) <= slack]
 
-    def _locate(self, t, size, saved, values_at_start, crossing):
+    def _verify_at_pending(self, t, size, saved, values_at_start, crossing):
+        """A master indicator crossed in a step that ended at a Model Exchange instance's own event: one trial
+        just before the event (by 0.45 of the tolerance) tells whether the crossing is that event's (then the
+        step is taken again up to the event, which comes back pending) or an earlier one (located as usual)."""
+        trial = size - 0.45 * self.tolerance
+        if trial > 0.0:
+            self.stats.rollbacks += 1
+            self._restore_states(saved)
+            self._step_all(t, trial)
+            self._exchange()
+            self.stats.location_trials += 1
+            if self._first_crossing(values_at_start, self._indicator_values()) is not None:
+                return self._locate(t, trial, saved, values_at_start, crossing, counted=True)
+            self._restore_states(saved)
+            self._step_all(t, size)
+            self._read_values()
+        return t + size, crossing
+
+    def _locate(self, t, size, saved, values_at_start, crossing, counted=False):
         """Roll back and shrink the step onto the earliest crossing; leaves every instance at the event."""
-        self.stats.rollbacks += 1
+        if not counted:
+            self.stats.rollbacks += 1
         first_name, _ = crossing
         index = next(i for i, read in enumerate(self._indicator_reads) if read[0] == first_name)
         _, values, position, level, _, is_real = self._indicator_reads[index]
@@ -1072,42 +769,88 @@ class Master:
         self._activity = activity
         self._seq += 1
 
-    def _call(self, slave: _Slave, what: str, action):
+    def _call(self, slave: FmuInstance, what: str, action):
         self._enter((slave.name, what))
         try:
             return action(slave)
         except FMICallException as error:
             raise self._failure(slave, what, error) from None
+        except InstanceError as error:
+            raise MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {error}") from None
         finally:
             self._activity = None
 
-    def _failure(self, slave: _Slave, what: str, error: FMICallException) -> MasterError:
+    def _failure(self, slave: FmuInstance, what: str, error: FMICallException) -> MasterError:
         """The error to stop with: the failed call and everything the FMU logged worse than OK."""
         slave.failed_fatally = getattr(error, "status", None) == 4
         told = [" ".join(str(m).split()) for m in self.log.problems(slave.name)]  # one line
         detail = ("; FMU log: " + " | ".join(told)) if told else " (the FMU logged no message)"
         return MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {error}{detail}")
 
-    def _step_all(self, t: float, h: float) -> None:
-        for slave in self.slaves.values():
-            self._activity = (slave.name, "doStep", t, h)
+    def _step_all(self, t: float, h: float, saved: list | None = None) -> float:
+        """Step every instance from ``t`` by ``h``, those that may stop at an event of their own first; returns
+        the step size reached: ``h``, or the shorter one at which one of them stopped (every instance is then
+        there: one stepped before it that went further is set back and stepped again, from ``saved``)."""
+        size = h
+        done = []
+        for slave in self._step_order:
+            self._activity = (slave.name, "doStep", t, size)
             self._seq += 1
             logged = len(self.log.messages)
             try:
-                slave.do_step(t, h)
+                reached = slave.do_step(t, size)
             except FMICallException as error:
                 status = getattr(error, "status", None)
                 # an FMU that ends the simulation ends it; one that logged an error with it has failed
                 # (PythonFMU reports fmi2Terminated after any doStep that returned False)
-                failed = any(m.instance == slave.name and m.status >= fmi2Error for m in self.log.messages[logged:])
-                if status == fmi2Discard and not failed and slave.asks_to_terminate():
-                    raise _Terminated(slave.name, t) from None
-                if status == fmi2Pending:
+                failed = any(m.instance == slave.name and m.status >= 3 for m in self.log.messages[logged:])
+                if status == 2 and not failed and slave.asks_to_terminate():
+                    self._end_others(t, slave, done, slave.last_successful_time())
+                if status == 5:
                     raise MasterError(f"instance {slave.name!r} ({slave.path.name}) returned fmi2Pending from "
-                                      f"doStep(t={t!r}, h={h!r}): asynchronous steps (canRunAsynchronuously) "
+                                      f"doStep(t={t!r}, h={size!r}): asynchronous steps (canRunAsynchronuously) "
                                       "are not supported by this master") from None
-                raise self._failure(slave, f"doStep(t={t!r}, h={h!r})", error) from None
+                raise self._failure(slave, f"doStep(t={t!r}, h={size!r})", error) from None
+            except SimulationEnded as ended:
+                self._end_others(t, slave, done, ended.time, ended.how)
+            if reached is not None and reached - t < size:
+                size = reached - t
+                if done:
+                    self._step_again(done, t, size, saved, slave)
+            done.append(slave)
         self._activity = None
+        return size
+
+    def _step_again(self, done: list, t: float, size: float, saved: list | None, stopper: FmuInstance) -> None:
+        """Instances already stepped past where ``stopper`` stopped: set back and stepped to it."""
+        if saved is None:
+            raise MasterError(f"instance {stopper.name!r} stopped at an event of its own at t = {t + size!r} s, but "
+                              f"{', '.join(s.name for s in done)} stepped past it already and cannot go back "
+                              "(canGetAndSetFMUState=false)")
+        states = dict(zip((s.name for s in self._slave_list), saved))
+        for slave in done:
+            self._call(slave, "fmiSetFMUState", lambda s: s.restore_state(states[s.name]))
+            self._activity = (slave.name, "doStep", t, size)
+            reached = slave.do_step(t, size)
+            if reached is not None and reached - t < size:
+                raise MasterError(f"instances {slave.name!r} and {stopper.name!r} stop at events of their own that "
+                                  f"disagree: {reached!r} and {t + size!r} s")
+
+    def _end_others(self, t: float, ender: FmuInstance, done: list, reached: float | None,
+                    how: str = "fmi2Discard with fmi2Terminated"):
+        """``ender`` ended the simulation at ``reached`` (None: it cannot say; then at ``t``): the instances not
+        yet stepped follow it there, and the run ends (``_Terminated``)."""
+        when = reached if reached is not None and math.isfinite(reached) and reached >= t else t
+        if when > t:
+            for slave in self._step_order:
+                if slave is not ender and slave not in done:
+                    self._activity = (slave.name, "doStep", t, when - t)
+                    try:
+                        slave.do_step(t, when - t)
+                    except (FMICallException, SimulationEnded):
+                        pass  # it ends too; its values there are read as they are
+        self._activity = None
+        raise _Terminated(ender.name, when, t, how) from None
 
     def _exchange(self) -> None:
         self._enter(_EXCHANGE)
@@ -1125,15 +868,25 @@ class Master:
             failed = self.slaves[_split(target)[0]] if target is not None else source
             what = f"setting {target}" if target is not None else "reading its outputs"
             raise self._failure(failed, f"the exchange ({what})", error) from None
+        except SimulationEnded as ended:  # a Model Exchange instance, at an event its inputs caused
+            raise _Terminated(source.name, source.time, source.time, ended.how) from None
+        except InstanceError as error:
+            raise MasterError(f"instance {source.name!r} ({source.path.name}) failed in the exchange: {error}") \
+                from None
         self._activity = None
 
     def _read_values(self) -> None:
-        """Every instance's values read again (after a restore), without setting any input."""
+        """Every instance's values read again (after a restore, or at an event's left limit), without setting
+        any input and without handling any event."""
         self._enter(_EXCHANGE)
-        for source, _ in self._exchange_plan:
-            source.read_values()
-        for _, read_others in self._other_reads:
-            read_others()
+        source = None
+        try:
+            for source, _ in self._exchange_plan:
+                source.read_left()
+            for source, read_others in self._other_reads:  # noqa: B007 - the failure names the source
+                read_others()
+        except FMICallException as error:
+            raise self._failure(source, "reading its outputs", error) from None
         self._activity = None
 
     def _indicator_values(self) -> list[float]:
@@ -1155,15 +908,15 @@ class Master:
             for slave in self._slave_list:
                 saved.append(slave.save_state())
         except FMICallException as error:
-            raise self._failure(slave, "fmi2GetFMUstate", error) from None
+            raise self._failure(slave, "fmiGetFMUState", error) from None
         self._activity = None
         return saved
 
     def _restore_states(self, saved: list) -> None:
-        self._on_each_state(saved, "restore_state", _RESTORE, "fmi2SetFMUstate")
+        self._on_each_state(saved, "restore_state", _RESTORE, "fmiSetFMUState")
 
     def _free_states(self, saved: list) -> None:
-        self._on_each_state(saved, "free_state", _FREE, "fmi2FreeFMUstate")
+        self._on_each_state(saved, "free_state", _FREE, "fmiFreeFMUState")
 
     def _on_each_state(self, saved: list, call: str, activity: tuple, function: str) -> None:
         """``slave.<call>(state)`` for every instance and its saved state."""
@@ -1180,10 +933,12 @@ class Master:
         event an FMU's outputs jump, and the left limit is what it held over the step)."""
         row = [t]
         previous = self.rows[-1] if held and self.rows else None
-        for name, values, count in self._row_parts:
+        for name, values, count, arrays, row_values in self._row_parts:
             if previous is not None and name in held:
                 start = len(row)
-                row.extend(previous[start:start + count])
+                row.extend(previous[start:start + len(row_values())])
+            elif arrays:
+                row.extend(row_values())
             else:
                 row.extend(values[:count])
         self.rows.append(tuple(row))
@@ -1191,9 +946,8 @@ class Master:
     def _result(self, complete: bool, error: str | None = None) -> SimulationResult:
         dtypes = [("time", np.float64)]
         for slave in self.slaves.values():
-            for v in slave.outputs:
-                kind = {"Real": np.float64, "Boolean": np.bool_, "String": object}.get(v.type, np.int64)
-                dtypes.append((f"{slave.name}.{v.name}", kind))
+            for column, v in slave.columns():
+                dtypes.append((f"{slave.name}.{column}", _DTYPES.get(family(v.type), np.int64)))
         values = np.array(self.rows, dtype=dtypes)
         return SimulationResult(values, self.stats, list(self.log.messages), complete, error, self.parameters,
                                 getattr(self, "_ended_by", None))
@@ -1202,6 +956,18 @@ class Master:
         values = {}
         for slave in self.slaves.values():
             for v in slave.variables.values():
-                if v.causality in ("parameter", "calculatedParameter") and v.type in ("Real", "Integer", "Boolean"):
+                if (v.causality in ("parameter", "calculatedParameter") and family(v.type) in ("real", "integer",
+                                                                                                  "boolean")
+                        and not v.dimensions):
                     values[f"{slave.name}.{v.name}"] = slave.get(v.name)
         return values
+
+
+_DTYPES = {"real": np.float64, "boolean": np.bool_, "string": object, "binary": object, "integer": np.int64}
+
+
+class _Scalar:
+    """One element of an array variable, for converting its start values."""
+
+    def __init__(self, variable):
+        self.name, self.type, self.dimensions = variable.name, variable.type, []

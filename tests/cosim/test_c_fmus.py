@@ -83,7 +83,8 @@ def test_an_fmu_that_ends_the_simulation_ends_it_cleanly_as_in_fmpy(c_fmus):
 
 def test_a_discard_without_terminated_is_an_error_naming_the_fmu(tmp_path, c_fmus):
     """The same FMU whose status function says 'not terminated' (a PythonFMU-style refusal): an error."""
-    from harness.cosim.master import MasterError, _Slave
+    from harness.cosim.instances.fmi2_cs import Fmi2CoSimulation as _Slave
+    from harness.cosim.master import MasterError
 
     system = System([Instance("counter", c_fmus["Counter"], {"limit": 2})])
     original = _Slave.asks_to_terminate

@@ -94,7 +94,7 @@ def test_an_idle_instance_whose_reset_fails_fatally_is_discarded_not_freed(c_fmu
     system = System([Instance("counter", c_fmus["Counter"])])
     Master(system, step=0.5).simulate(0.0, 1.0)  # leaves an idle instance named "counter"
     for status, freed in ((4, 0), (3, 1)):
-        (idle,) = fmu_cache.load(c_fmus["Counter"]).idle["counter"]
+        (idle,) = fmu_cache.load(c_fmus["Counter"]).idle[("CoSimulation", "counter")]
         calls = []
 
         def failing_reset(status=status):
@@ -166,5 +166,5 @@ def test_an_instance_that_logged_fmi2fatal_is_discarded_when_given_back(c_fmus):
     fmu_cache.give_back(instance)
     after = fmu_cache.counters()
     assert [m.status for m in log.messages] == [4]
-    assert fmu.idle.get("logged-fatal", []) == []
+    assert fmu.idle.get(("CoSimulation", "logged-fatal"), []) == []
     assert (after.discarded - before.discarded, after.frees - before.frees) == (1, 0)
