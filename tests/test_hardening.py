@@ -18,6 +18,7 @@ import pytest
 from pythonfmu import FmuBuilder
 
 import harness.cosim.master as master_module
+import harness.cosim.watchdog as watchdog_module
 from harness.__main__ import main
 from harness.cosim import ssp
 from harness.cosim.master import Master, MasterError
@@ -410,7 +411,7 @@ def test_a_slow_run_stops_at_the_timeout_with_what_it_recorded(hanging_plant):
 
 
 def test_a_doStep_looping_in_python_is_interrupted_and_named(hanging_plant, monkeypatch):
-    monkeypatch.setattr(master_module, "HANG_GRACE_SECONDS", 0.3)
+    monkeypatch.setattr(watchdog_module, "HANG_GRACE_SECONDS", 0.3)
     master = Master(hanging_system(hanging_plant, hang_mode=1, hang_time=0.3), step=0.01, timeout=2.0)
     outcome = []
 
@@ -435,7 +436,7 @@ def test_a_doStep_looping_in_python_is_interrupted_and_named(hanging_plant, monk
 
 def test_on_hang_is_called_when_a_native_call_cannot_be_interrupted(hanging_plant, monkeypatch):
     """The CLI's answer is to end the process; here the call is released by the test instead."""
-    monkeypatch.setattr(master_module, "HANG_GRACE_SECONDS", 0.2)
+    monkeypatch.setattr(watchdog_module, "HANG_GRACE_SECONDS", 0.2)
     seen = []
     master = Master(hanging_system(hanging_plant, step_sleep=3.0, hang_time=100.0), step=0.01, timeout=1.0,
                     on_hang=seen.append)

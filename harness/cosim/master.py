@@ -1,7 +1,11 @@
-"""An FMI 2.0 co-simulation master on FMPy that locates state and time events between FMUs.
+"""The co-simulation master: couples FMI 2.0 and 3.0 FMUs, Co-Simulation and Model Exchange alike, and locates
+state and time events between them.
 
 The system is a set of FMU instances, connections (output -> input), event indicators and time-event
-sources (see ``System``).  The master steps on the grid ``t_n = t0 + n h``, counted, never accumulated.
+sources (see ``harness.cosim.system``).  Each instance is one of the kinds of ``harness.cosim.instances``
+behind one interface: an FMI 2.0 or 3.0 Co-Simulation FMU stepped by its own doStep, or a Model Exchange FMU
+integrated by the master's ODE solver, with root finding on the FMU's event indicators.  The master steps on
+the grid ``t_n = t0 + n h``, counted, never accumulated.
 
 Coupling.  At every communication point the outputs are exchanged in the order of direct feedthrough: an
 instance whose outputs depend directly on an input (as declared in its ModelStructure) reads that input
@@ -12,23 +16,24 @@ step.  That delay is what event location removes: the step is cut at the event, 
 communication point that lies on the event.
 
 Events.  Before a step it is shortened to the earliest announced time event (an output holding the absolute
-time of its FMU's next scheduled event).  After a step and the exchange (so that outputs are consistent
-with the inputs) every indicator is compared with its value at the step's start; if one has crossed,
-every instance is rolled back (fmi2GetFMUstate before the step, fmi2SetFMUstate to retry) and the earliest
-crossing is located on the step size to ``tolerance`` (``events.locate``).  The master then steps onto the
-event, exchanges the outputs and goes on.  An instance that cannot get and set its state leaves events to
+time of its FMU's next scheduled event; a Model Exchange FMU's nextEventTime).  An instance that stops at an
+event of its own inside the step (a Model Exchange FMU's state event, found by its integrator; an FMI 3.0 FMU
+that returns early) ends the step of every instance there: those that may stop early step first.  After a
+step and the exchange (so that outputs are consistent with the inputs) every indicator of the system is
+compared with its value at the step's start; if one has crossed, every instance is rolled back
+(fmiGetFMUState before the step, fmiSetFMUState to retry) and the earliest crossing is located on the step
+size to ``tolerance`` (``events.locate``).  The master then steps onto the event, exchanges the outputs and
+goes on; at a Model Exchange instance's own event it records the left limit, has the instance handle the
+event (event iteration) and exchanges again.  An instance that cannot get and set its state leaves events to
 be detected at communication points only (a warning names it).  ``fixed_step=True`` does no cutting and
 no location, like the masters this one is compared with.
 """
 
 from __future__ import annotations
 
-import ctypes
 import math
-import threading
 import time
 import warnings
-from dataclasses import dataclass, field
 
 import numpy as np
 import pythonfmu  # noqa: F401 - see below
@@ -40,6 +45,13 @@ from harness.cosim.fmi_log import FmiLog
 from harness.cosim.instances import FmuInstance, InstanceError, open_instance
 from harness.cosim.instances.base import SimulationEnded
 from harness.cosim.instances.integrators import IntegratorOptions
+from harness.cosim.result import (  # noqa: F401 - re-exported
+    LocatedEvent,
+    MasterError,
+    SimulationResult,
+    StartValueError,
+    Statistics,
+)
 from harness.cosim.system import (  # noqa: F401 - re-exported: a System is built from these
     CO_SIMULATION,
     MODEL_EXCHANGE,
@@ -61,15 +73,14 @@ from harness.cosim.variables import (  # noqa: F401 - re-exported
     typed_start_value,
 )
 from harness.cosim.variables import size as variable_size
+from harness.cosim.watchdog import HANG_GRACE_SECONDS, Watchdog, _Interrupted  # noqa: F401 - re-exported
 
 # Every PythonFMU FMU ships a copy of pythonfmu in its resources/ and imports it by that name when it is
 # instantiated. Importing the installed package first makes every FMU in this process use it, and keeps
 # build_fmu.py from picking up a copy without binaries (it would then build FMUs that cannot run).
 
-FMI_STATUS = {2: "fmiDiscard", 3: "fmiError", 4: "fmiFatal", 5: "fmiPending"}
 MAX_EVENTS_AT_ONE_INSTANT = 20
 MAX_STEPS = 10_000_000  # communication steps a run may take, by default (Master(max_steps=...), --max-steps)
-HANG_GRACE_SECONDS = 2.0  # how long a stop request waits for an FMU call to return before escalating
 
 
 class _Terminated(Exception):
@@ -80,75 +91,6 @@ class _Terminated(Exception):
     def __init__(self, instance: str, time: float, step_start: float, how: str):
         super().__init__(instance, time)
         self.instance, self.time, self.step_start, self.how = instance, time, step_start, how
-
-
-class MasterError(RuntimeError):
-    """A co-simulation that cannot go on; ``result`` holds what was recorded until then (may be None);
-    ``stopped_by`` is the reason given to ``Master.request_stop`` (e.g. "SIGINT") or "timeout", if that is
-    why the run stopped."""
-
-    def __init__(self, message: str, result: SimulationResult | None = None, stopped_by: str | None = None):
-        super().__init__(message)
-        self.result = result
-        self.stopped_by = stopped_by
-
-
-class StartValueError(MasterError, ValueError):
-    """A start value that does not fit its variable (a non-integer for an Integer, ...); nothing has run."""
-
-
-class _Interrupted(BaseException):
-    """Raised asynchronously in the simulating thread by the watchdog, inside an FMU call that does not
-    return (PythonFMU runs the slave's Python code in that thread, where it can be raised)."""
-
-
-@dataclass(frozen=True)
-class LocatedEvent:
-    time: float
-    indicator: str  # the indicator's variable, or the time-event source
-    direction: int  # +1 rising, -1 falling, 0 for a time event
-    kind: str  # "state" or "time"
-
-
-@dataclass
-class Statistics:
-    do_step_calls: dict[str, int]
-    rollbacks: int = 0
-    location_trials: int = 0
-    steps: int = 0
-    events: list[LocatedEvent] = field(default_factory=list)
-    fmu_seconds: dict[str, float] = field(default_factory=dict)  # inside FMU calls, when profiling
-    fmu_calls: dict[str, int] = field(default_factory=dict)  # FMI calls timed, when profiling
-    loop_seconds: float = 0.0  # the stepping loop, from the first exchange to the last row
-
-    def as_dict(self) -> dict:
-        return {
-            "do_step_calls": dict(self.do_step_calls),
-            "rollbacks": self.rollbacks,
-            "location_trials": self.location_trials,
-            "communication_steps": self.steps,
-            "fmu_seconds": dict(self.fmu_seconds),
-            "fmu_calls": dict(self.fmu_calls),
-            "loop_seconds": self.loop_seconds,
-            "events": [{"time": e.time, "indicator": e.indicator, "direction": e.direction, "kind": e.kind}
-                       for e in self.events],
-        }
-
-
-@dataclass
-class SimulationResult:
-    """``values``: structured array with ``time`` first, then ``instance.variable`` for every output."""
-
-    values: np.ndarray
-    statistics: Statistics
-    messages: list
-    complete: bool = True
-    error: str | None = None
-    parameters: dict[str, float] = field(default_factory=dict)  # "instance.name": value after initialization
-    ended_by: str | None = None  # set where an FMU ended the run before the stop time (the result is complete)
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self.values[name]
 
 
 # What the master is doing when it calls FMUs for all instances at once (for the watchdog's messages).
@@ -164,15 +106,7 @@ def time_epsilon(t: float) -> float:
     return 8 * 2.220446049250313e-16 * (t if t > 1.0 else -t if t < -1.0 else 1.0)
 
 
-def _describe(activity: tuple) -> str:
-    """An activity (instance or None, call[, t, h]) as words."""
-    name, call, *step = activity
-    if step:
-        call = f"{call}(t={step[0]!r}, h={step[1]!r})"
-    return f"the master was in {call}" if name is None else f"instance {name!r} was in {call}"
-
-
-class Master:
+class Master(Watchdog):
     """The co-simulation master; see the module docstring.
 
     ``max_steps`` bounds the number of communication steps a run may take on its grid, checked before it
@@ -213,14 +147,7 @@ class Master:
         self.integrator = integrator if integrator is not None else IntegratorOptions()
         self.slaves: dict[str, FmuInstance] = {}
         self.rows: list[tuple] = []
-        self._activity = None  # (instance, FMU call) while inside one, else None; read by the watchdog
-        self._stop_reason: str | None = None
-        self._stop_message: str | None = None
-        self._watch_lock = threading.RLock()
-        self._seq = 0  # counts FMU calls entered, so that the watchdog can tell one call from the next
-        self._running = False
-        self._pending_stop: str | None = None
-        self._timers: list[threading.Timer] = []
+        self._init_watch()
 
     def steps_needed(self, start_time: float, stop_time: float) -> float:
         """The number of communication steps on the grid from ``start_time`` to ``stop_time`` (a float: it
@@ -241,74 +168,6 @@ class Master:
         if stop_time + self.step == stop_time or start_time + self.step == start_time:
             raise ValueError(f"step = {self.step!r} s is below the resolution of the times {start_time!r} to "
                              f"{stop_time!r} s (adding it changes nothing)")
-
-    # --- stopping ---------------------------------------------------------------------------------------
-
-    def request_stop(self, reason: str = "stop requested") -> None:
-        """Stop the running simulation at the next point between FMU calls (safe to call from a signal
-        handler or another thread).  Requested while no run is going on, it stops the next run at once."""
-        with self._watch_lock:
-            if not self._running:
-                self._pending_stop = reason
-                return
-            if self._stop_reason is not None:
-                return
-            self._stop_reason = reason
-            self._stop_message = self._describe_stop(reason)
-            self._start_timer(HANG_GRACE_SECONDS, self._escalate, self._activity, self._seq, 1)
-
-    def _describe_stop(self, reason: str) -> str:
-        what = f"timeout of {self.timeout!r} s exceeded" if reason == "timeout" else f"stopped by {reason}"
-        activity = self._activity
-        return what if activity is None else f"{what} while {_describe(activity)}"
-
-    def _start_timer(self, seconds: float, action, *args) -> None:
-        timer = threading.Timer(seconds, action, args)
-        timer.daemon = True
-        self._timers.append(timer)
-        timer.start()
-
-    def _expire(self) -> None:
-        self.request_stop("timeout")
-
-    def _escalate(self, activity, seq: int, attempt: int) -> None:
-        """The stop was requested ``HANG_GRACE_SECONDS`` ago; if the same FMU call is still running, interrupt
-        it (first attempt) or give up on it (second)."""
-        with self._watch_lock:
-            if not self._running or activity is None or self._activity is not activity or self._seq != seq:
-                return
-            if attempt == 1:
-                self._stop_message += f" (the call did not return within {HANG_GRACE_SECONDS:g} s of the stop)"
-                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self._thread), ctypes.py_object(_Interrupted))
-                self._interrupted = True
-                self._start_timer(HANG_GRACE_SECONDS, self._escalate, activity, seq, 2)
-                return
-            message = (f"{self._stop_message}; it could not be interrupted and had still not returned "
-                       f"{2 * HANG_GRACE_SECONDS:g} s after the stop")
-            error = MasterError(message, self._result(complete=False, error=message), self._stop_reason)
-        if self.on_hang is not None:
-            self.on_hang(error)
-
-    def _begin_watch(self) -> None:
-        with self._watch_lock:
-            self._running = True
-            self._stop_reason = self._stop_message = None
-            self._interrupted = False
-            self._thread = threading.get_ident()
-            pending, self._pending_stop = self._pending_stop, None
-            if pending is not None:
-                self._stop_reason, self._stop_message = pending, self._describe_stop(pending)
-        if self.timeout is not None:
-            self._start_timer(self.timeout, self._expire)
-
-    def _end_watch(self) -> None:
-        with self._watch_lock:
-            self._running = False
-            for timer in self._timers:
-                timer.cancel()
-            self._timers = []
-            if self._interrupted:  # an interruption raised but not yet delivered must not escape
-                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self._thread), None)
 
     @staticmethod
     def remove_extracted() -> None:
