@@ -26,26 +26,13 @@ import numpy as np
 from harness import reference
 from harness.cosim.master import Master
 from harness.cosim.outputs import save_figure, write_json
+from harness.hosts import Trace
 from harness.scenario import approach_and_touch_system
 
 SCENARIO = "fig6"
 STOP_TIME = 1.0
 EVENT_MARGIN = 1e-9
 SLOW_POINT_SECONDS = 60.0  # a point whose single run would take longer than this is skipped
-
-
-@dataclass
-class Trace:
-    """What a host produced: sample times, x2 and impacts at each sample, and the doStep count."""
-
-    time: np.ndarray
-    x2: np.ndarray
-    impacts: np.ndarray
-    do_step_calls: int
-    fmu_seconds: float | None = None  # inside FMU calls (our master only)
-    fmu_calls: int = 0
-    steps: int = 0
-    loop_seconds: float = 0.0
 
 
 @dataclass

@@ -14,10 +14,25 @@ from __future__ import annotations
 import shutil
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU
+
+
+@dataclass
+class Trace:
+    """What a host produced: sample times, x2 and impacts at each sample, and the doStep count."""
+
+    time: np.ndarray
+    x2: np.ndarray
+    impacts: np.ndarray
+    do_step_calls: int
+    fmu_seconds: float | None = None  # inside FMU calls (our master only)
+    fmu_calls: int = 0
+    steps: int = 0
+    loop_seconds: float = 0.0
 
 
 def libcosim_by_hand(step: float, stop_time: float, strategy: int = 4):
@@ -86,8 +101,6 @@ def _give_back_pythonfmu_references() -> None:
 
 
 def benchmark_hosts(stop_time: float) -> dict[str, Callable]:
-    from harness.bench import Trace
-
     def traced(run):
         def host(step):
             try:

@@ -7,11 +7,14 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from harness.cosim.master import Connection, EventIndicator, Instance, ParameterBinding, System
+from harness.cosim.system import MODEL_EXCHANGE, Connection, EventIndicator, Instance, ParameterBinding, System
 
 DIST = Path(__file__).resolve().parent.parent / "dist"
 PLANT_FMU = DIST / "ContactPlant.fmu"
 CONTROLLER_FMU = DIST / "BangBangController.fmu"
+# The FMI 3.0 editions: the plant has Model Exchange and Co-Simulation, the controller too.
+PLANT_FMU3 = DIST / "fmi3" / "ContactPlant.fmu"
+CONTROLLER_FMU3 = DIST / "fmi3" / "BangBangController.fmu"
 
 # The paper's Figs. 3-6: delta = 0.1 m, the block starts at x1 = 0 with the strategy's approach velocity.
 DEFAULT_START_VALUES = {"plant.x1_start": 0.0, "plant.delta": 0.1}
@@ -40,6 +43,8 @@ def approach_and_touch_system(
     start_values: dict[str, float] | None = None,
     plant_fmu: Path | str = PLANT_FMU,
     controller_fmu: Path | str = CONTROLLER_FMU,
+    plant_interface: str | None = None,
+    controller_interface: str | None = None,
 ) -> System:
     """Plant and controller with plant.Fc -> controller.Fc and controller.Q -> plant.Q.
 
@@ -49,7 +54,9 @@ def approach_and_touch_system(
     a counter, so that several onsets in one step are all found), and the rise of ``plant.Fc`` through
     ``controller.contact_threshold`` (default 0), where the controller sees the contact; the plant's
     ``event_time`` (the onset or lift-off it located inside its step) is the first guess of their location.
-    The controller's switches are time events.
+    The controller's switches are time events.  ``plant_interface``, ``controller_interface``: "ModelExchange"
+    to have the master integrate that FMU (the FMI 3.0 editions have it; its own events are then located by the
+    integrator), None for Co-Simulation.
     """
     values = {**DEFAULT_START_VALUES, "controller.strategy": strategy, **(start_values or {})}
     per_instance: dict[str, dict[str, float]] = {"plant": {}, "controller": {}}
@@ -67,11 +74,14 @@ def approach_and_touch_system(
     indicators = [EventIndicator("plant.gap"), EventIndicator("plant.impacts"),
                   EventIndicator("plant.Fc", direction=+1, level=threshold)]
     return System(
-        instances=[Instance("plant", plant_fmu, per_instance["plant"]),
-                   Instance("controller", controller_fmu, per_instance["controller"])],
+        instances=[Instance("plant", plant_fmu, per_instance["plant"], plant_interface),
+                   Instance("controller", controller_fmu, per_instance["controller"], controller_interface)],
         connections=[Connection("plant.Fc", "controller.Fc"), Connection("controller.Q", "plant.Q")],
         indicators=indicators,
-        time_events=["controller.next_event_time"],
-        event_hints=["plant.event_time"] if _declares(plant_fmu, "event_time") else [],
+        # A Model Exchange instance announces its time events itself (nextEventTime), and its state events are
+        # located by the master's integrator: the output that announces them would be a second source.
+        time_events=[] if controller_interface == MODEL_EXCHANGE else ["controller.next_event_time"],
+        event_hints=["plant.event_time"] if plant_interface != MODEL_EXCHANGE and _declares(plant_fmu, "event_time")
+        else [],
         bindings=bindings,
     )

@@ -12,8 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from harness.cosim import simulate_cli
+from harness.cosim.system import MODEL_EXCHANGE
 from harness.cosim.system_cli import SpecError, missing_variables, names_used
-from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
+from harness.scenario import CONTROLLER_FMU, CONTROLLER_FMU3, PLANT_FMU, PLANT_FMU3, approach_and_touch_system
 
 # What the summary reads, and what the figure (harness.plots.plot_approach_and_touch) reads: outputs of the
 # result, and parameters after initialization.  Checked before the run.
@@ -30,12 +31,25 @@ class ApproachAndTouch(simulate_cli.Application):
         parser.add_argument("--strategy", type=int, choices=range(5), default=None, metavar="N",
                             help="0: constant Fd from the start (Fig. 2); 1-4: the paper's strategies (default 4; "
                                  "with --ssp: the file's, and N replaces it, plant.v_start following the design)")
-        parser.add_argument("--plant-fmu", type=Path, default=PLANT_FMU, help="swap in another plant FMU")
-        parser.add_argument("--controller-fmu", type=Path, default=CONTROLLER_FMU,
-                            help="swap in another controller FMU")
+        parser.add_argument("--plant-fmu", type=Path, default=None, help="swap in another plant FMU")
+        parser.add_argument("--controller-fmu", type=Path, default=None, help="swap in another controller FMU")
+        parser.add_argument("--fmi3", action="store_true",
+                            help="the FMI 3.0 editions of both FMUs (dist/fmi3/), through Co-Simulation unless "
+                                 "--plant-me or --controller-me")
+        parser.add_argument("--plant-me", action="store_true",
+                            help="the plant through Model Exchange, integrated by the master (the FMI 3.0 plant "
+                                 "unless --plant-fmu): its contact and lift-off located by the integrator")
+        parser.add_argument("--controller-me", action="store_true",
+                            help="the controller through Model Exchange (the FMI 3.0 controller unless "
+                                 "--controller-fmu): its switches as time events")
 
     def check_options(self, args, form: str) -> None:
-        if args.plant_fmu != PLANT_FMU or args.controller_fmu != CONTROLLER_FMU:
+        editions = [name for name, given in (("--fmi3", args.fmi3), ("--plant-me", args.plant_me),
+                                             ("--controller-me", args.controller_me)) if given]
+        if editions:
+            raise SpecError(f"{' and '.join(editions)} apply to the built-in approach-and-touch system only; with "
+                            f"--{form} choose the FMUs yourself (and --model-exchange NAME)")
+        if args.plant_fmu is not None or args.controller_fmu is not None:
             raise SpecError("--plant-fmu and --controller-fmu do not apply with --fmu: name every FMU with --fmu"
                             if form == "fmu" else
                             "--plant-fmu and --controller-fmu do not apply with --ssp: the FMUs come from the SSP file")
@@ -44,8 +58,11 @@ class ApproachAndTouch(simulate_cli.Application):
                             "controller.strategy in --start-values")
 
     def default_system(self, args, start_values: dict):
-        return approach_and_touch_system(4 if args.strategy is None else args.strategy, start_values,
-                                         args.plant_fmu, args.controller_fmu)
+        plant = args.plant_fmu or (PLANT_FMU3 if args.fmi3 or args.plant_me else PLANT_FMU)
+        controller = args.controller_fmu or (CONTROLLER_FMU3 if args.fmi3 or args.controller_me else CONTROLLER_FMU)
+        return approach_and_touch_system(4 if args.strategy is None else args.strategy, start_values, plant,
+                                         controller, MODEL_EXCHANGE if args.plant_me else None,
+                                         MODEL_EXCHANGE if args.controller_me else None)
 
     def ssp_system(self, args, path, start_values, extract_to):
         from harness.scenario_ssp import approach_and_touch_ssp_system
@@ -57,7 +74,8 @@ class ApproachAndTouch(simulate_cli.Application):
         if missing:
             raise SpecError(
                 "the approach-and-touch scenario connects, watches and sets variables that the FMUs do not declare: "
-                f"{', '.join(missing)} (plant: {args.plant_fmu}, controller: {args.controller_fmu}); give FMUs "
+                f"{', '.join(missing)} (plant: {system.instances[0].fmu}, controller: {system.instances[1].fmu}); "
+                "give FMUs "
                 "that have them, or describe your system with --fmu ... --connect ...")
 
     def own_outputs_missing(self, variables, outputs) -> list[str]:

@@ -377,6 +377,8 @@ class Master(Watchdog):
             self._activity = None
             for slave in self.slaves.values():
                 self.stats.do_step_calls[slave.name] = slave.do_step_calls
+                if slave.interface == MODEL_EXCHANGE:
+                    self.stats.derivative_calls[slave.name] = slave.rhs_calls
                 if self.profile:
                     self.stats.fmu_seconds[slave.name] = slave.fmu_seconds
                     self.stats.fmu_calls[slave.name] = slave.fmu_calls

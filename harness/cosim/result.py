@@ -40,6 +40,7 @@ class Statistics:
     events: list[LocatedEvent] = field(default_factory=list)
     fmu_seconds: dict[str, float] = field(default_factory=dict)  # inside FMU calls, when profiling
     fmu_calls: dict[str, int] = field(default_factory=dict)  # FMI calls timed, when profiling
+    derivative_calls: dict[str, int] = field(default_factory=dict)  # Model Exchange instances: RHS evaluations
     loop_seconds: float = 0.0  # the stepping loop, from the first exchange to the last row
 
     def as_dict(self) -> dict:
@@ -50,6 +51,7 @@ class Statistics:
             "communication_steps": self.steps,
             "fmu_seconds": dict(self.fmu_seconds),
             "fmu_calls": dict(self.fmu_calls),
+            "derivative_calls": dict(self.derivative_calls),
             "loop_seconds": self.loop_seconds,
             "events": [{"time": e.time, "indicator": e.indicator, "direction": e.direction, "kind": e.kind}
                        for e in self.events],

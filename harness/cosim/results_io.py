@@ -47,7 +47,9 @@ from pathlib import Path
 import numpy as np
 
 from harness.cosim.outputs import write_text
+from harness.cosim.system import MODEL_EXCHANGE, chosen_interface
 
+_ELEMENT = re.compile(r"\[\d+\]$")
 STATS_SCHEMA_VERSION = 1
 UNITS_SCHEMA_VERSION = 1
 PROJECT = "approach-and-touch-fmu"
@@ -137,16 +139,17 @@ def units_path(csv_path: Path | str) -> Path:
 
 
 def write_csv(path: Path | str, values: np.ndarray, units: Mapping[str, str | None] | None = None,
-              types: Mapping[str, str] | None = None) -> Path:
+              types: Mapping[str, str] | None = None, instances: Mapping[str, dict] | None = None) -> Path:
     """Write ``values`` (``time`` first, then ``instance.variable`` columns) as CSV, atomically.
 
     With ``units`` (e.g. ``column_units(values, system)``) the units sidecar ``units_path(path)`` is written
-    too (``types`` default: the dtype's type per column).  Nothing is written when a column cannot be
+    too (``types`` default: the dtype's type per column; ``instances``: ``instances_document(system)``, each
+    instance's FMI version and interface).  Nothing is written when a column cannot be
     (a ``ValueError`` names it), and an existing file is then left as it was.
     """
     text = csv_text(values)
     if units is not None:
-        sidecar = units_document(values, units, types, Path(path).name)
+        sidecar = units_document(values, units, types, Path(path).name, instances)
     written = write_text(path, text)
     if units is not None:
         _write_json(units_path(path), sidecar)
@@ -175,6 +178,7 @@ def _model_descriptions(system) -> dict[str, object]:
 
 def _variable(descriptions: Mapping[str, object], qualified: str):
     instance, variable = _split(qualified)
+    variable = _ELEMENT.sub("", variable)  # an array's element column, name[i]: the array
     description = descriptions.get(instance)
     if description is None:
         return None
@@ -182,7 +186,7 @@ def _variable(descriptions: Mapping[str, object], qualified: str):
 
 
 def _unit_of(variable) -> str | None:
-    if variable is None or variable.type != "Real":
+    if variable is None or variable.type not in ("Real", "Float64", "Float32"):
         return None
     declared = getattr(variable, "declaredType", None)
     return variable.unit or (getattr(declared, "unit", None) if declared is not None else None) or None
@@ -210,24 +214,28 @@ def column_types(values: np.ndarray, system=None, descriptions: Mapping[str, obj
 
 
 def units_document(values: np.ndarray, units: Mapping[str, str | None], types: Mapping[str, str] | None = None,
-                   csv_name: str | None = None) -> dict:
+                   csv_name: str | None = None, instances: Mapping[str, dict] | None = None) -> dict:
     """The units sidecar's content (``docs/units.schema.json``)."""
     names = _check_result(values)
     unknown = [name for name in units if name not in names]
     if unknown:
         raise ValueError(f"units given for columns the result does not have: {unknown}; columns: {list(names)}")
     types = column_types(values) if types is None else types
-    return {
+    document = {
         "schema_version": UNITS_SCHEMA_VERSION,
         "csv": csv_name,
         "units": {name: units.get(name) for name in names},
         "types": {name: types.get(name) or _column_kind(values, name) for name in names},
     }
+    if instances is not None:
+        document["instances"] = {name: dict(entry) for name, entry in instances.items()}
+    return document
 
 
 def write_units(path: Path | str, values: np.ndarray, units: Mapping[str, str | None],
-                types: Mapping[str, str] | None = None, csv_name: str | None = None) -> Path:
-    return _write_json(path, units_document(values, units, types, csv_name))
+                types: Mapping[str, str] | None = None, csv_name: str | None = None,
+                instances: Mapping[str, dict] | None = None) -> Path:
+    return _write_json(path, units_document(values, units, types, csv_name, instances))
 
 
 # --- statistics JSON --------------------------------------------------------------------------------------
@@ -263,11 +271,14 @@ def sha256_of(path: Path | str) -> str:
     return digest.hexdigest()
 
 
-def fmu_info(name: str, fmu: Path | str, description=None) -> dict:
-    """One instance's FMU: path, SHA-256, GUID, names and tool; ``error`` says why a field is null."""
+def fmu_info(name: str, fmu: Path | str, description=None, interface: str | None = None) -> dict:
+    """One instance's FMU: path, SHA-256, GUID (FMI 3.0: instantiationToken), names and tool, the FMI version
+    and the interface it runs through (``interface``: the one the instance asks for, None: its default);
+    ``error`` says why a field is null."""
     info = {"instance": name, "path": os.fspath(fmu), "sha256": None, "size_bytes": None, "guid": None,
-            "model_name": None, "model_identifier": None, "fmi_version": None, "generation_tool": None,
-            "generation_date_and_time": None, "can_get_and_set_fmu_state": None, "error": None}
+            "model_name": None, "model_identifier": None, "fmi_version": None, "interface": interface,
+            "generation_tool": None, "generation_date_and_time": None, "can_get_and_set_fmu_state": None,
+            "error": None}
     try:
         info["sha256"] = sha256_of(fmu)
         info["size_bytes"] = Path(fmu).stat().st_size
@@ -278,13 +289,27 @@ def fmu_info(name: str, fmu: Path | str, description=None) -> dict:
     except Exception as error:  # noqa: BLE001 - the record says what could not be read, the rest stays
         info["error"] = f"{type(error).__name__}: {error}"
         return info
-    cs = description.coSimulation
+    interface = chosen_interface(interface, description)
+    element = description.modelExchange if interface == MODEL_EXCHANGE else description.coSimulation
     info.update(guid=description.guid, model_name=description.modelName,
-                model_identifier=cs.modelIdentifier if cs is not None else None,
-                fmi_version=description.fmiVersion, generation_tool=description.generationTool,
+                model_identifier=element.modelIdentifier if element is not None else None,
+                fmi_version=description.fmiVersion, interface=interface, generation_tool=description.generationTool,
                 generation_date_and_time=description.generationDateAndTime,
-                can_get_and_set_fmu_state=bool(cs.canGetAndSetFMUstate) if cs is not None else None)
+                can_get_and_set_fmu_state=bool(element.canGetAndSetFMUstate) if element is not None else None)
     return info
+
+
+def instances_document(system, descriptions: Mapping[str, object] | None = None) -> dict[str, dict]:
+    """Instance -> its FMI version and the interface it runs through (for the units sidecar)."""
+    descriptions = _model_descriptions(system) if descriptions is None else descriptions
+    found = {}
+    for spec in system.instances:
+        description = descriptions.get(spec.name)
+        found[spec.name] = {
+            "fmi_version": description.fmiVersion if description is not None else None,
+            "interface": (chosen_interface(spec.interface, description) if description is not None
+                          else spec.interface)}
+    return found
 
 
 def _distribution_version(name: str) -> str | None:
@@ -384,7 +409,8 @@ def stats_dict(result, master, start_time: float, stop_time: float, error: str |
         "complete": bool(result.complete) if result is not None else False,
         "error": error if error is not None else result.error,
         "settings": master_settings(master, start_time, stop_time),
-        "fmus": [fmu_info(spec.name, spec.fmu, descriptions.get(spec.name)) for spec in system.instances],
+        "fmus": [fmu_info(spec.name, spec.fmu, descriptions.get(spec.name), spec.interface)
+                 for spec in system.instances],
         "system": system_document(system),
         "software": software_versions(),
         "counts": {
@@ -393,6 +419,7 @@ def stats_dict(result, master, start_time: float, stop_time: float, error: str |
             "rollbacks": int(stats.rollbacks) if stats is not None else 0,
             "location_trials": int(stats.location_trials) if stats is not None else 0,
             "communication_steps": int(stats.steps) if stats is not None else 0,
+            "derivative_calls": {k: int(v) for k, v in (stats.derivative_calls.items() if stats is not None else [])},
             "state_events": sum(e["kind"] == "state" for e in events),
             "time_events": sum(e["kind"] == "time" for e in events),
             "rows": len(values) if values is not None else 0,
@@ -440,6 +467,7 @@ def read_csv_rows(path: Path | str) -> tuple[list[str], list[list]]:
 __all__ = [
     "STATS_SCHEMA_VERSION", "UNITS_SCHEMA_VERSION", "column_types", "column_units", "csv_text", "fmu_info",
     "json_value", "master_settings", "project_version", "read_csv_rows", "read_stats_json", "sha256_of",
-    "software_versions", "start_values", "stats_dict", "system_document", "units_document", "units_path",
+    "instances_document", "software_versions", "start_values", "stats_dict", "system_document", "units_document",
+    "units_path",
     "write_csv", "write_stats_json", "write_units",
 ]

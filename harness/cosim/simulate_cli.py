@@ -18,12 +18,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from harness.cosim.cli_util import VersionAction, finite_float, parse_start_values, positive_float, positive_int
+from harness.cosim.instances.integrators import DEFAULT_RELATIVE_TOLERANCE, METHODS, IntegratorOptions
 from harness.cosim.master import MAX_STEPS, Master, MasterError, StartValueError, System
 from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path
-from harness.cosim.results_io import column_types, column_units, write_csv, write_stats_json
+from harness.cosim.results_io import column_types, column_units, instances_document, write_csv, write_stats_json
 from harness.cosim.system_cli import (
     EVENT_SYNTAX,
     SpecError,
+    check_interfaces,
     check_system,
     model_variables,
     outputs_of,
@@ -31,7 +33,9 @@ from harness.cosim.system_cli import (
     parse_qualified,
     plain_system,
     with_events,
+    with_interfaces,
 )
+from harness.cosim.variables import family
 
 MAX_EVENT_LINES = 20  # events listed one a line by the generic summary
 
@@ -112,6 +116,15 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--tolerance", type=positive_float, default=1e-10,
                         help="event-time tolerance, smaller than the step (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
+    parser.add_argument("--model-exchange", action="append", default=[], metavar="NAME",
+                        help="run instance NAME through its FMU's Model Exchange interface, integrated by the master "
+                             "(repeatable; default: Co-Simulation where the FMU has it, else Model Exchange)")
+    parser.add_argument("--integrator", choices=METHODS, default="cvode",
+                        help="the ODE solver of Model Exchange instances: cvode (SUNDIALS CVODE, BDF) or scipy "
+                             "(solve_ivp, DOP853); both locate the FMUs' event indicators (default cvode)")
+    parser.add_argument("--relative-tolerance", type=positive_float, metavar="RTOL",
+                        help="relative tolerance of that solver (default: the FMU's DefaultExperiment tolerance, "
+                             f"else {DEFAULT_RELATIVE_TOLERANCE:g})")
     parser.add_argument("--max-steps", type=positive_int, default=MAX_STEPS, metavar="N",
                         help=f"refuse a run that takes more communication steps (default {MAX_STEPS})")
     parser.add_argument("--timeout", type=positive_float, metavar="SECONDS",
@@ -224,7 +237,8 @@ def _selected(values, columns: list[str] | None):
 def _write_result(path: Path, values, plan: _Plan) -> None:
     """The CSV and, beside it, its units and types (``<name>.units.json``)."""
     values = _selected(values, plan.columns)
-    write_csv(path, values, units=column_units(values, plan.system), types=column_types(values, plan.system))
+    write_csv(path, values, units=column_units(values, plan.system), types=column_types(values, plan.system),
+              instances=instances_document(plan.system))
 
 
 def _write_partial(args, result, plan: _Plan) -> str:
@@ -299,7 +313,9 @@ def _plan(args, start_values, folders) -> _Plan:
     time_events = [parse_qualified(text, "--time-event") for text in args.time_event]
     hints = [parse_qualified(text, "--event-hint") for text in args.event_hint]
     system, form = _system(args, start_values, folders)
+    system = with_interfaces(system, args.model_exchange)
     variables = model_variables(system)
+    check_interfaces(system)
     system = _texts_as_given(system, variables, args.start_values)
     if form == "default":
         args.application.check_default_system(args, system, variables, start_values)
@@ -318,7 +334,8 @@ def _plan(args, start_values, folders) -> _Plan:
     note = (f"note: the FMUs lack {', '.join(lacking)}: a generic summary and figure instead of the "
             "application's") if lacking and form == "default" else None
     real_outputs = [f"{instance}.{v.name}" for instance, declared in variables.items()
-                    for v in declared.values() if v.causality == "output" and v.type == "Real"]
+                    for v in declared.values() if v.causality == "output" and family(v.type) == "real"
+                    and not v.dimensions]
     return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note)
 
 
@@ -328,7 +345,8 @@ def _run(args, parser, signals, folders) -> int:
         plan = _plan(args, start_values, folders)
         system = plan.system
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
-                        timeout=args.timeout, max_steps=args.max_steps)
+                        timeout=args.timeout, max_steps=args.max_steps,
+                        integrator=IntegratorOptions(args.integrator, args.relative_tolerance))
         master.check_run(args.start_time, args.stop_time)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
@@ -407,6 +425,9 @@ def _write_outputs(args, result, plan: _Plan, master) -> None:
         for line in args.application.summary(values):
             print(f"  {line}")
     print(f"  doStep calls: {stats.do_step_calls}; rollbacks: {stats.rollbacks}")
+    if stats.derivative_calls:
+        print(f"  Model Exchange, integrated by the master ({args.integrator}): derivative evaluations "
+              f"{stats.derivative_calls}")
     if not plan.own:
         kinds = [event.kind for event in stats.events]
         print(f"  events: {kinds.count('state')} state, {kinds.count('time')} time")

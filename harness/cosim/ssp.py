@@ -40,8 +40,17 @@ from fmpy import read_model_description
 from lxml import etree
 
 from harness.cosim.archive import ArchiveError, Limits, SafeArchive, normalised_name
-from harness.cosim.master import Connection, EventIndicator, Instance, ParameterBinding, System
 from harness.cosim.outputs import atomic_path
+from harness.cosim.system import (
+    CO_SIMULATION,
+    MODEL_EXCHANGE,
+    Connection,
+    EventIndicator,
+    Instance,
+    ParameterBinding,
+    System,
+)
+from harness.cosim.variables import article, family
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -59,6 +68,11 @@ _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 class SspError(ValueError):
     """An SSP file this module cannot write or read, with the reason."""
+
+
+SSC_TYPES = {"real": "Real", "integer": "Integer", "boolean": "Boolean"}  # FMI type family -> SSP connector type
+# SSP 1.0's Component implementation attribute -> the interface the instance runs through (None: the default)
+IMPLEMENTATIONS = {"any": None, "CoSimulation": CO_SIMULATION, "ModelExchange": MODEL_EXCHANGE}
 
 
 def _q(namespace: str, tag: str) -> str:
@@ -89,13 +103,15 @@ class Experiment:
 
 def _typed_value(variable, value):
     """``value`` converted to the FMU variable's type (Integer and Boolean start values arrive as floats)."""
-    if variable.type == "Real":
+    group = family(variable.type)
+    if group == "real":
         return float(value)
-    if variable.type in ("Integer", "Enumeration"):
+    if group == "integer":
         if float(value) != int(value):
-            raise SspError(f"{variable.name} is an {variable.type}; {value!r} is not a whole number")
+            raise SspError(f"{variable.name} is {article(variable.type)} {variable.type}; {value!r} is not a whole "
+                           "number")
         return int(value)
-    if variable.type == "Boolean":
+    if group == "boolean":
         return bool(value)
     raise SspError(f"{variable.name}: type {variable.type} is not supported")
 
@@ -132,20 +148,24 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
         unit_definitions = {u.name: u.baseUnit for u in model.unitDefinitions}
         component = etree.SubElement(elements, _q(SSD, "Component"), name=instance.name,
                                      type="application/x-fmu-sharedlibrary", source=source)
+        if instance.interface is not None:  # SSP 1.0's implementation attribute: "any" (absent), CS or ME
+            component.set("implementation", instance.interface)
         connectors = etree.SubElement(component, _q(SSD, "Connectors"))
         kinds[instance.name] = {}
         for v in model.modelVariables:
             if v.causality not in ("input", "output"):
                 continue
-            if v.type not in ("Real", "Integer", "Boolean"):
-                raise SspError(f"{instance.name}.{v.name}: type {v.type} is not supported")
+            kind = SSC_TYPES.get(family(v.type))
+            if kind is None or v.dimensions:
+                raise SspError(f"{instance.name}.{v.name}: type {v.type}{' array' if v.dimensions else ''} is not "
+                               "supported (SSP 1.0 connectors: scalar Real, Integer and Boolean)")
             connector = etree.SubElement(connectors, _q(SSD, "Connector"), name=v.name, kind=v.causality)
-            typed = etree.SubElement(connector, _q(SSC, v.type))
+            typed = etree.SubElement(connector, _q(SSC, kind))
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
-            if v.type == "Real" and unit:
+            if kind == "Real" and unit:
                 typed.set("unit", unit)
                 units[unit] = unit_definitions.get(unit)
-            kinds[instance.name][v.name] = v.type
+            kinds[instance.name][v.name] = kind
         sets = [(parameter_set, instance.start_values)] + [
             (set_name, per_instance[instance.name]) for set_name, per_instance in (more_parameter_sets or {}).items()
             if per_instance.get(instance.name)]
@@ -216,8 +236,11 @@ def _parameter_binding(bindings, set_name: str, start_values: dict, variables: d
     for variable_name, value in sorted(start_values.items(), key=lambda item: order.index(item[0])):
         variable = variables[variable_name]
         parameter = etree.SubElement(parameters, _q(SSV, "Parameter"), name=variable_name)
-        etree.SubElement(parameter, _q(SSV, "Integer" if variable.type == "Enumeration" else variable.type),
-                         value=_number(_typed_value(variable, value)))
+        kind = SSC_TYPES.get(family(variable.type))
+        if kind is None:
+            raise SspError(f"{where}: {variable_name} is {article(variable.type)} {variable.type}; parameter sets hold "
+                           "Real, Integer and Boolean values")
+        etree.SubElement(parameter, _q(SSV, kind), value=_number(_typed_value(variable, value)))
 
 
 def write_ssp(path: Path | str, system: System, experiment: Experiment = Experiment(), **ssd_options) -> Path:
@@ -540,20 +563,24 @@ def _read(archive: SafeArchive, path: Path, folder: Path, validate: bool, parame
         kind = element.get("type", "application/x-fmu-sharedlibrary")
         if kind != "application/x-fmu-sharedlibrary":
             raise SspError(f"component {name!r} has type {kind!r}; only FMUs are supported")
+        implementation = element.get("implementation", "any")
+        if implementation not in IMPLEMENTATIONS:
+            raise SspError(f"component {name!r} has implementation {implementation!r}; allowed: "
+                           f"{', '.join(IMPLEMENTATIONS)} (ScheduledExecution is not supported)")
         source = element.get("source")
         member = _member_name(source, f"component {name!r}")
         if member not in archive:
             raise SspError(f"component {name!r}: {source!r} is not in the SSP file (only FMUs inside it "
                            "are supported)")
-        components.append((name, member, element))
+        components.append((name, member, element, IMPLEMENTATIONS[implementation]))
     folder.mkdir(parents=True, exist_ok=True)
     instances: list[Instance] = []
     set_names: list[str] = []
-    for name, member, element in components:
+    for name, member, element, interface in components:
         target = archive.copy_to(member, folder / name / PurePosixPath(member).name, inside=folder)
         sets = _parameter_sets(archive, element, f"component {name!r}", validate)
         set_names += [set_name for set_name, _ in sets]
-        instances.append(Instance(name, target, _chosen(sets, parameter_set, f"component {name!r}")))
+        instances.append(Instance(name, target, _chosen(sets, parameter_set, f"component {name!r}"), interface))
     by_name = {instance.name: instance for instance in instances}
     for set_name, values in _parameter_sets(archive, system_node, "system", validate):
         set_names.append(set_name)

@@ -63,6 +63,16 @@ class System:
     event_hints: list[str] = field(default_factory=list)
 
 
+def chosen_interface(asked: str | None, description) -> str | None:
+    """The interface an instance runs through: the one it asks for, else Co-Simulation where its FMU's model
+    description (FMPy's) has it, else Model Exchange (None: it has neither)."""
+    if asked is not None:
+        return asked
+    if description.coSimulation is not None:
+        return CO_SIMULATION
+    return MODEL_EXCHANGE if description.modelExchange is not None else None
+
+
 def split(qualified: str) -> tuple[str, str]:
     """``"instance.variable"`` as ``("instance", "variable")``."""
     instance, dot, variable = qualified.partition(".")

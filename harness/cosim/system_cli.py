@@ -10,13 +10,17 @@ from dataclasses import replace
 from pathlib import Path
 
 from harness.cosim.master import (
+    CO_SIMULATION,
+    INDICATOR_FAMILIES,
     INDICATOR_TYPES,
+    MODEL_EXCHANGE,
     Connection,
     EventIndicator,
     Instance,
     System,
     article,
     connectable,
+    family,
     settable,
 )
 
@@ -99,6 +103,38 @@ def with_events(system: System, indicators: list[EventIndicator], time_events: l
                    event_hints=[*system.event_hints, *(h for h in event_hints if h not in system.event_hints)])
 
 
+def with_interfaces(system: System, model_exchange: list[str]) -> System:
+    """``system`` with the instances named in ``--model-exchange`` run through Model Exchange."""
+    names = [instance.name for instance in system.instances]
+    unknown = [name for name in model_exchange if name not in names]
+    if unknown:
+        raise SpecError(f"--model-exchange {unknown[0]}: no instance {unknown[0]!r}; instances: {', '.join(names)}")
+    repeated = sorted({name for name in model_exchange if model_exchange.count(name) > 1})
+    if repeated:
+        raise SpecError(f"--model-exchange {repeated[0]}: given twice; allowed: each instance once")
+    return replace(system, instances=[replace(instance, interface=MODEL_EXCHANGE) if instance.name in model_exchange
+                                      else instance for instance in system.instances])
+
+
+def check_interfaces(system: System) -> None:
+    """Every instance's FMU has the interface it asks for (``SpecError`` naming the ones it has)."""
+    from fmpy import read_model_description
+
+    for instance in system.instances:
+        if instance.interface is None:
+            continue
+        try:
+            description = read_model_description(str(instance.fmu))
+        except Exception:  # noqa: BLE001 - model_variables has said why already
+            continue
+        has = [name for name, element in ((CO_SIMULATION, description.coSimulation),
+                                          (MODEL_EXCHANGE, description.modelExchange)) if element is not None]
+        if instance.interface not in has:
+            option = "--model-exchange " + instance.name if instance.interface == MODEL_EXCHANGE else "the system"
+            raise SpecError(f"{option}: {Path(instance.fmu).name} has no {instance.interface} interface; it has: "
+                            f"{', '.join(has) or 'none'}")
+
+
 def model_variables(system: System) -> dict[str, dict]:
     """``{instance: {variable name: ModelVariable}}`` of every instance, from its FMU's model description."""
     from fmpy import read_model_description
@@ -159,10 +195,13 @@ def check_system(system: System, variables: dict[str, dict]) -> None:
             raise SpecError(f"{role} {qualified!r}: it is {_describe(variable)}, which can be set only before the "
                             f"run (give it with --start-values); inputs and tunable parameters of {instance!r}: "
                             f"{', '.join(fitting) or 'none'}")
-        allowed = {"--event": INDICATOR_TYPES, "--time-event": ("Real",), "--event-hint": ("Real",)}.get(role)
-        if allowed and variable.type not in allowed:
-            raise SpecError(f"{role} {qualified!r}: it is {article(variable.type)} {variable.type}; allowed: "
-                            f"{', '.join(allowed)} outputs")
+        allowed = {"--event": INDICATOR_FAMILIES, "--time-event": ("real",), "--event-hint": ("real",)}.get(role)
+        if allowed and (family(variable.type) not in allowed or variable.dimensions):
+            kinds = ", ".join(INDICATOR_TYPES) if role == "--event" else "Real"
+            raise SpecError(f"{role} {qualified!r}: it is {article(variable.type)} {variable.type}"
+                            f"{' array' if variable.dimensions else ''}; allowed: {kinds} outputs (FMI 3.0: Float64, "
+                            f"Float32{', the integer types, Enumeration, Boolean' if role == '--event' else ''}), "
+                            "scalars")
     bound = [b.target for b in system.bindings]
     for instance in system.instances:
         names = [*instance.start_values, *(t.partition(".")[2] for t in bound if t.partition(".")[0] == instance.name)]

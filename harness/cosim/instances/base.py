@@ -98,7 +98,9 @@ class FmuInstance:
         self.observed = list(self.outputs)
         self._with_outputs: set[int] = set(range(len(self.outputs)))  # other positions read with the outputs
         self.values: list = []
-        self.array_outputs = any(variables.is_array(v) for v in self.outputs)
+        # Rows need more than a slice of ``values`` where an output is an array (one column per element) or a
+        # Binary (recorded as its hexadecimal digits).
+        self.array_outputs = any(variables.is_array(v) or v.type == "Binary" for v in self.outputs)
         self._make_readers()
 
     # --- what every kind provides ---------------------------------------------------------------------
@@ -147,16 +149,18 @@ class FmuInstance:
         raise NotImplementedError
 
     def row_values(self) -> list:
-        """The outputs as the columns of one result row (an array output gives one column per element)."""
+        """The outputs as the columns of one result row: an array output gives one column per element, a
+        Binary its hexadecimal digits (a str)."""
         count = len(self.outputs)
         if not self.array_outputs:
             return self.values[:count]
         row = []
         for variable, value in zip(self.outputs, self.values[:count]):
+            binary = variable.type == "Binary"
             if variables.is_array(variable):
-                row.extend(value)
+                row.extend(element.hex() if binary else element for element in value)
             else:
-                row.append(value)
+                row.append(value.hex() if binary else value)
         return row
 
     def columns(self) -> list[tuple[str, object]]:

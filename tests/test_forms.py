@@ -1,0 +1,70 @@
+"""The paper's system in each of its forms — FMI 2.0 CS pair, FMI 3.0 CS pair, FMI 3.0 Model Exchange plant with
+the FMI 2.0 CS controller, FMI 3.0 ME plant with the FMI 3.0 ME controller — against the closed-form reference
+(harness/reference.py, which shares no code with fmu_src/ or the master): one impact, the contact within 1e-9 s
+of delta / v_a, each switch at t_contact + t_i within 1e-9 s, Fc within 1e-6 N of Fd at 1 s.  And the Fig. 2
+case with an elastic bumper (c = 0, several onsets), the ME plant's onsets within 1e-8 s of the reference's."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from harness import reference
+from harness.cosim.master import Master
+from harness.cosim.system import MODEL_EXCHANGE
+from harness.scenario import CONTROLLER_FMU, CONTROLLER_FMU3, PLANT_FMU, PLANT_FMU3, approach_and_touch_system
+
+FORMS = {  # name: (plant FMU, its interface, controller FMU, its interface)
+    "FMI 2.0 CS pair": (PLANT_FMU, None, CONTROLLER_FMU, None),
+    "FMI 3.0 CS pair": (PLANT_FMU3, None, CONTROLLER_FMU3, None),
+    "FMI 3.0 ME plant, FMI 2.0 CS controller": (PLANT_FMU3, MODEL_EXCHANGE, CONTROLLER_FMU, None),
+    "FMI 3.0 ME plant, FMI 3.0 ME controller": (PLANT_FMU3, MODEL_EXCHANGE, CONTROLLER_FMU3, MODEL_EXCHANGE),
+}
+FD = 5.0
+
+
+def run_form(name: str, strategy: int = 4, start_values: dict | None = None, stop: float = 1.0, step: float = 1e-2):
+    plant, plant_interface, controller, controller_interface = FORMS[name]
+    system = approach_and_touch_system(strategy, start_values, plant, controller, plant_interface,
+                                       controller_interface)
+    return Master(system, step=step, tolerance=1e-10).simulate(0.0, stop)
+
+
+def instants_where_changes(values, column: str) -> list[float]:
+    """The times of the rows after which ``column`` takes a new value (the right limits of its jumps)."""
+    changed = np.flatnonzero(values[column][1:] != values[column][:-1]) + 1
+    return [float(values["time"][i]) for i in changed]
+
+
+@pytest.mark.parametrize("form", list(FORMS))
+def test_the_4_step_strategy_in_every_form_touches_once_and_switches_on_time(form):
+    meta = reference.scenario_metadata("fig6")
+    result = run_form(form)
+    values = result.values
+    assert values["plant.impacts"][-1] == 1
+    onsets = instants_where_changes(values, "plant.impacts")
+    assert len(onsets) == 1 and abs(onsets[0] - meta["t_contact"]) <= 1e-9
+    switches = instants_where_changes(values, "controller.Q")
+    expected = meta["schedule"]["switch_times"]  # t_contact (the first braking), then t_contact + t_i
+    assert len(switches) == len(expected)
+    assert max(abs(a - b) for a, b in zip(switches, expected)) <= 1e-9
+    assert values["time"][-1] == 1.0 and abs(values["plant.Fc"][-1] - FD) <= 1e-6
+
+
+def test_the_model_exchange_plant_is_integrated_by_the_master_and_the_cs_one_is_not():
+    me = run_form("FMI 3.0 ME plant, FMI 2.0 CS controller").statistics
+    cs = run_form("FMI 3.0 CS pair").statistics
+    assert me.derivative_calls["plant"] > 100 and "controller" not in me.derivative_calls
+    assert cs.derivative_calls == {}
+
+
+def test_fig2_elastic_onsets_of_the_model_exchange_plant_match_the_reference():
+    """c = 0: the bumper bounces elastically, several contact onsets in 3 s; the integrator locates each."""
+    trajectory = reference.simulate(reference.Plant(1.0, 100.0, 0.0, 0.2), 0.0, 0.0, 0.0, [FD], [], 3.0)
+    expected = [event.time for event in trajectory.events if "contact" in event.kind]
+    assert len(expected) >= 3
+    result = run_form("FMI 3.0 ME plant, FMI 2.0 CS controller", strategy=0,
+                      start_values={"plant.delta": 0.2, "plant.c": 0.0, "controller.c": 0.0}, stop=3.0)
+    onsets = instants_where_changes(result.values, "plant.impacts")
+    assert len(onsets) == len(expected)
+    assert max(abs(a - b) for a, b in zip(onsets, expected)) <= 1e-8
