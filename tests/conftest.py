@@ -51,6 +51,30 @@ def c_fmus(tmp_path_factory) -> dict[str, Path]:
     return fmus
 
 
+@pytest.fixture(scope="session")
+def c_fmus3(tmp_path_factory) -> dict[str, Path]:
+    """The FMI 3.0 C test FMUs (tests/c_fmus3.py): every model of c_fmus3.MODELS, BouncingBall3NoEarlyReturn
+    (never returns early) and NoState3 (the ball without state access), compiled two at a time."""
+    import os
+    from concurrent.futures import ThreadPoolExecutor
+
+    from c_fmus import compiler
+    from c_fmus3 import MODELS, build
+
+    if compiler() is None:
+        reason = "no C compiler: install gcc to build the C test FMUs"
+        if os.environ.get("CI"):
+            pytest.fail(f"{reason} (CI is set: a missing tool is a failure, not a skip)")
+        pytest.skip(reason)
+    dest = tmp_path_factory.mktemp("c-fmus3")
+    variants = {name: (name, {}) for name in MODELS}
+    variants["BouncingBall3NoEarlyReturn"] = ("BouncingBall3", {"early_return": False})
+    variants["NoState3"] = ("BouncingBall3", {"identifier": "NoState3", "can_get_and_set_state": False})
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {key: pool.submit(build, name, dest, **options) for key, (name, options) in variants.items()}
+        return {key: future.result() for key, future in futures.items()}
+
+
 _exit_status = 0
 
 
