@@ -1,5 +1,8 @@
-"""Small FMI 2.0 Co-Simulation FMUs written in C (``tests/cfmus/``), built with the system compiler against the
-FMI 2 headers that FMPy ships: FMUs that are not PythonFMU ones, for the master's tests."""
+"""Small FMI 2.0 FMUs written in C (``tests/cfmus/``), built with the system compiler against the FMI 2 headers
+that FMPy ships: FMUs that are not PythonFMU ones, for the master's tests.  Co-Simulation, and Model Exchange
+where :data:`INTERFACES` says so: ``BouncingBall`` has both (ME: states h, v, event indicator h), ``Ticker`` is
+ME only (time events every ``period``, an event indicator on its input ``u``).  The FMI 3.0 ones are in
+``c_fmus3.py``."""
 
 from __future__ import annotations
 
@@ -26,12 +29,16 @@ class Var:
     causality: str  # parameter, input, output, local
     vr: int
     start: object = None
-    depends_on: tuple[str, ...] = ()  # outputs: the inputs they depend on directly
+    depends_on: tuple[str, ...] = ()  # outputs, derivatives: the variables they depend on directly
+    derivative_of: str | None = None  # a state derivative (Model Exchange): the state's name
+    variability: str | None = None  # default: fixed for parameters, continuous for Reals, else discrete
 
 
 MODELS: dict[str, list[Var]] = {
     "BouncingBall": [Var("h", "Real", "output", 0), Var("v", "Real", "output", 1),
                      Var("g", "Real", "parameter", 2, 9.81), Var("e", "Real", "parameter", 3, 0.7),
+                     Var("der_h", "Real", "local", 4, depends_on=("v",), derivative_of="h"),
+                     Var("der_v", "Real", "local", 5, derivative_of="v"),
                      Var("bounces", "Integer", "output", 0)],
     "Counter": [Var("count", "Integer", "output", 0), Var("limit", "Integer", "parameter", 1, 5)],
     "Gain": [Var("u", "Real", "input", 0, 0.0), Var("y", "Real", "output", 1, depends_on=("u",)),
@@ -43,7 +50,14 @@ MODELS: dict[str, list[Var]] = {
                  Var("e_in", "Enumeration", "input", 2, 1), Var("e_out", "Enumeration", "output", 3),
                  Var("b_in", "Boolean", "input", 0, False), Var("b_out", "Boolean", "output", 1),
                  Var("s_in", "String", "input", 0, "start"), Var("s_out", "String", "output", 1)],
+    "Ticker": [Var("u", "Real", "input", 0, 1.0), Var("t_touch", "Real", "output", 1, variability="discrete"),
+               Var("period", "Real", "parameter", 2, 0.25),
+               Var("ticks", "Integer", "output", 0), Var("u_sign", "Integer", "local", 1),
+               Var("touched", "Boolean", "output", 0)],
 }
+INTERFACES: dict[str, tuple[str, ...]] = {"BouncingBall": ("CoSimulation", "ModelExchange"),
+                                          "Ticker": ("ModelExchange",)}  # the others: CoSimulation
+EVENT_INDICATORS = {"BouncingBall": 1, "Ticker": 1}  # Model Exchange models
 
 
 def _start(var: Var) -> str:
@@ -61,32 +75,43 @@ def model_description(name: str, can_roll_back: bool) -> str:
     index = {var.name: position for position, var in enumerate(variables, start=1)}
     scalars = []
     for var in variables:
-        variability = "fixed" if var.causality == "parameter" else ("discrete" if var.type != "Real" else
-                                                                    "continuous")
+        variability = var.variability or ("fixed" if var.causality == "parameter" else
+                                          ("discrete" if var.type != "Real" else "continuous"))
         initial = ' initial="exact"' if var.causality == "parameter" else ""
         declared = ' declaredType="Mode"' if var.type == "Enumeration" else ""
+        derivative = f' derivative="{index[var.derivative_of]}"' if var.derivative_of else ""
         scalars.append(f'    <ScalarVariable name="{var.name}" valueReference="{var.vr}" causality="{var.causality}" '
-                       f'variability="{variability}"{initial}>\n      <{var.type}{declared}{_start(var)}/>\n'
-                       "    </ScalarVariable>")
+                       f'variability="{variability}"{initial}>\n'
+                       f"      <{var.type}{declared}{derivative}{_start(var)}/>\n    </ScalarVariable>")
+    derivatives = [var for var in variables if var.derivative_of]
     initial_unknowns = "\n".join(f'      <Unknown index="{index[var.name]}"/>'
-                                 for var in variables if var.causality == "output")
-    outputs = "\n".join(
-        f'      <Unknown index="{index[var.name]}" dependencies="{" ".join(str(index[d]) for d in var.depends_on)}"/>'
-        for var in variables if var.causality == "output")
+                                 for var in variables if var.causality == "output" or var in derivatives)
+
+    def unknowns(chosen: list[Var]) -> str:
+        return "\n".join(f'      <Unknown index="{index[var.name]}" '
+                         f'dependencies="{" ".join(str(index[d]) for d in var.depends_on)}"/>' for var in chosen)
+
+    outputs = unknowns([var for var in variables if var.causality == "output"])
+    interfaces = INTERFACES.get(name, ("CoSimulation",))
     types = ('  <TypeDefinitions>\n    <SimpleType name="Mode">\n      <Enumeration>\n'
              '        <Item name="off" value="1"/>\n        <Item name="on" value="2"/>\n'
              '      </Enumeration>\n    </SimpleType>\n  </TypeDefinitions>\n')
     flag = "true" if can_roll_back else "false"
+    state = f'canGetAndSetFMUstate="{flag}" canSerializeFMUstate="{flag}"'
+    indicators = (f' numberOfEventIndicators="{EVENT_INDICATORS.get(name, 0)}"'
+                  if "ModelExchange" in interfaces else "")
     return (
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         f'<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{{{uuid.uuid5(uuid.NAMESPACE_URL, name)}}}" '
-        'generationTool="tests/c_fmus.py" variableNamingConvention="flat">\n'
-        f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" '
-        f'canGetAndSetFMUstate="{flag}" canSerializeFMUstate="{flag}"/>\n'
+        f'generationTool="tests/c_fmus.py" variableNamingConvention="flat"{indicators}>\n'
+        + (f'  <ModelExchange modelIdentifier="{name}" {state}/>\n' if "ModelExchange" in interfaces else "")
+        + (f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" {state}/>\n'
+           if "CoSimulation" in interfaces else "")
         + (types if any(var.type == "Enumeration" for var in variables) else "")
         + "  <ModelVariables>\n" + "\n".join(scalars) + "\n  </ModelVariables>\n"
         "  <ModelStructure>\n    <Outputs>\n" + outputs + "\n    </Outputs>\n"
-        "    <InitialUnknowns>\n" + initial_unknowns + "\n    </InitialUnknowns>\n  </ModelStructure>\n"
+        + ("    <Derivatives>\n" + unknowns(derivatives) + "\n    </Derivatives>\n" if derivatives else "")
+        + "    <InitialUnknowns>\n" + initial_unknowns + "\n    </InitialUnknowns>\n  </ModelStructure>\n"
         "</fmiModelDescription>\n"
     )
 
@@ -123,14 +148,17 @@ def build(name: str, dest: Path, can_roll_back: bool = True) -> Path:
 
 
 BALL_G, BALL_E, BALL_H0 = 9.81, 0.7, 1.0  # BouncingBall's start values (g, e, h)
+BALL_REST_SPEED = 0.01  # m/s (BouncingBall.c's REST_SPEED)
 
 
 def bounce_times(stop: float) -> list[float]:
     """The ball's impacts, in closed form: the first after sqrt(2 h0 / g), then 2 v_n / g apart, v shrinking by
-    e each time."""
+    e each time; none after the one that leaves slower than BALL_REST_SPEED (18 bounces, the last at 2.55 s)."""
     t, v, times = math.sqrt(2 * BALL_H0 / BALL_G), math.sqrt(2 * BALL_G * BALL_H0), []
     while t < stop:
         times.append(t)
         v *= BALL_E
+        if v < BALL_REST_SPEED:
+            break
         t += 2 * v / BALL_G
     return times

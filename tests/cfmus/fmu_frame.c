@@ -1,11 +1,20 @@
-/* A minimal FMI 2.0 Co-Simulation frame for the test FMUs of tests/test_c_fmus.py.
+/* A minimal FMI 2.0 frame, Co-Simulation and (where the model provides it) Model Exchange, for the test FMUs of
+ * tests/c_fmus.py.
  *
  * A model file defines N_REAL, N_INTEGER, N_BOOLEAN, N_STRING (the number of variables of each type; the value
  * reference of a variable is its index among those of its type), CAN_ROLL_BACK, and the functions
  *   static void model_start(Model *m);                             start values (at instantiation, reset)
- *   static void model_outputs(Model *m);                           outputs that depend directly on inputs
- *   static fmi2Status model_step(Model *m, double t, double h);    advance from t by h
- * and then includes this file.  The whole model state is the Model struct, so saving a state is a copy.
+ *   static void model_outputs(Model *m);                           outputs (and derivatives) that follow
+ *                                                                  directly from states, inputs and time
+ *   static fmi2Status model_step(Model *m, double t, double h);    CS: advance from t by h
+ * and then includes this file.  A model with a Model Exchange interface also defines, before the include,
+ * MODEL_EXCHANGE 1, N_STATES, N_EVENT_INDICATORS and STATE_VRS / DERIVATIVE_VRS (the Real value references of
+ * its states and their derivatives, in order), and the functions
+ *   static void model_event_indicators(Model *m, double z[]);
+ *   static void model_event(Model *m, fmi2EventInfo *info);        the discrete changes at an event (info is
+ *                                                                  cleared before), and the next time event
+ * (a Model Exchange only model defines CO_SIMULATION 0 as well).
+ * The whole model state is the Values struct, so saving a state is a copy.
  */
 #include <stdarg.h>
 #include <stdio.h>
@@ -14,7 +23,18 @@
 
 #include "fmi2Functions.h"
 
+#ifndef CO_SIMULATION
+#define CO_SIMULATION 1
+#endif
+
 #define STRING_SIZE 64
+
+#ifndef MODEL_EXCHANGE
+#define MODEL_EXCHANGE 0
+#define N_STATES 0
+#define N_EVENT_INDICATORS 0
+static const int STATE_VRS[1] = {0}, DERIVATIVE_VRS[1] = {0};
+#endif
 
 typedef struct {
     double r[N_REAL + 1];
@@ -30,11 +50,16 @@ typedef struct {
     const fmi2CallbackFunctions *callbacks;
     char name[STRING_SIZE];
     int logging;
+    int model_exchange;
 } Model;
 
 static void model_start(Model *m);
 static void model_outputs(Model *m);
 static fmi2Status model_step(Model *m, double t, double h);
+#if MODEL_EXCHANGE
+static void model_event_indicators(Model *m, double z[]);
+static void model_event(Model *m, fmi2EventInfo *info);
+#endif
 
 static void log_message(Model *m, fmi2Status status, const char *category, const char *format, ...) {
     char text[512];
@@ -65,9 +90,16 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
                               const fmi2CallbackFunctions *callbacks, fmi2Boolean visible, fmi2Boolean logging) {
     Model *m;
     (void)guid; (void)location; (void)visible;
-    if (type != fmi2CoSimulation || callbacks == NULL || callbacks->logger == NULL) return NULL;
+    if (callbacks == NULL || callbacks->logger == NULL) return NULL;
+    if ((type == fmi2ModelExchange && !MODEL_EXCHANGE) || (type == fmi2CoSimulation && !CO_SIMULATION)) {
+        callbacks->logger(callbacks->componentEnvironment, name, fmi2Error, "logStatusError",
+                          type == fmi2ModelExchange ? "this FMU has no Model Exchange interface"
+                                                    : "this FMU has no Co-Simulation interface");
+        return NULL;
+    }
     m = calloc(1, sizeof(Model));
     if (m == NULL) return NULL;
+    m->model_exchange = type == fmi2ModelExchange;
     m->callbacks = callbacks;
     m->logging = logging;
     snprintf(m->name, sizeof m->name, "%s", name ? name : "");
@@ -215,6 +247,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_se
     Model *m = (Model *)c;
     fmi2Status status;
     (void)no_set_prior;
+    if (m->model_exchange) {
+        log_message(m, fmi2Error, "logStatusError", "fmi2DoStep on a Model Exchange instance");
+        return fmi2Error;
+    }
     if (m->v.terminated) {
         log_message(m, fmi2Error, "logStatusError", "doStep after the FMU has terminated the simulation");
         return fmi2Error;
@@ -251,4 +287,99 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
     (void)c; (void)s; (void)value;
     return fmi2Discard;
+}
+
+/* ---- Model Exchange ----------------------------------------------------------------------------------------- */
+
+static fmi2Status not_model_exchange(Model *m, const char *function) {
+    if (m->model_exchange) return fmi2OK;
+    log_message(m, fmi2Error, "logStatusError", "%s: this instance is not a Model Exchange one", function);
+    return fmi2Error;
+}
+
+static fmi2Status wrong_size(Model *m, const char *function, size_t n, size_t expected) {
+    log_message(m, fmi2Error, "logStatusError", "%s: %zu values given, the model has %zu", function, n, expected);
+    return fmi2Error;
+}
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) { return not_model_exchange((Model *)c, "fmi2EnterEventMode"); }
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info) {
+    Model *m = (Model *)c;
+    if (not_model_exchange(m, "fmi2NewDiscreteStates") != fmi2OK) return fmi2Error;
+    memset(info, 0, sizeof *info);
+#if MODEL_EXCHANGE
+    model_event(m, info);
+    if (info->terminateSimulation) m->v.terminated = 1;
+#endif
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    return not_model_exchange((Model *)c, "fmi2EnterContinuousTimeMode");
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean no_set_prior, fmi2Boolean *enter_event_mode,
+                                       fmi2Boolean *terminate) {
+    (void)no_set_prior;
+    *enter_event_mode = fmi2False;
+    *terminate = fmi2False;
+    return not_model_exchange((Model *)c, "fmi2CompletedIntegratorStep");
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    Model *m = (Model *)c;
+    if (not_model_exchange(m, "fmi2SetTime") != fmi2OK) return fmi2Error;
+    m->v.time = time;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t n) {
+    Model *m = (Model *)c;
+    size_t k;
+    if (not_model_exchange(m, "fmi2SetContinuousStates") != fmi2OK) return fmi2Error;
+    if (n != N_STATES) return wrong_size(m, "fmi2SetContinuousStates", n, N_STATES);
+    for (k = 0; k < n; k++) m->v.r[STATE_VRS[k]] = x[k];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t n) {
+    Model *m = (Model *)c;
+    size_t k;
+    if (not_model_exchange(m, "fmi2GetContinuousStates") != fmi2OK) return fmi2Error;
+    if (n != N_STATES) return wrong_size(m, "fmi2GetContinuousStates", n, N_STATES);
+    for (k = 0; k < n; k++) x[k] = m->v.r[STATE_VRS[k]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t n) {
+    Model *m = (Model *)c;
+    size_t k;
+    if (not_model_exchange(m, "fmi2GetDerivatives") != fmi2OK) return fmi2Error;
+    if (n != N_STATES) return wrong_size(m, "fmi2GetDerivatives", n, N_STATES);
+    model_outputs(m);
+    for (k = 0; k < n; k++) dx[k] = m->v.r[DERIVATIVE_VRS[k]];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t n) {
+    Model *m = (Model *)c;
+    if (not_model_exchange(m, "fmi2GetEventIndicators") != fmi2OK) return fmi2Error;
+    if (n != N_EVENT_INDICATORS) return wrong_size(m, "fmi2GetEventIndicators", n, N_EVENT_INDICATORS);
+    model_outputs(m);
+#if MODEL_EXCHANGE
+    model_event_indicators(m, z);
+#else
+    (void)z;
+#endif
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real nominals[], size_t n) {
+    Model *m = (Model *)c;
+    size_t k;
+    if (not_model_exchange(m, "fmi2GetNominalsOfContinuousStates") != fmi2OK) return fmi2Error;
+    if (n != N_STATES) return wrong_size(m, "fmi2GetNominalsOfContinuousStates", n, N_STATES);
+    for (k = 0; k < n; k++) nominals[k] = 1.0;
+    return fmi2OK;
 }
