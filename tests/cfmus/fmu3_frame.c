@@ -152,7 +152,8 @@ static Instance *instantiate(fmi3String name, fmi3String token, int model_exchan
         char text[256];
         if (logger == NULL) return NULL;
         if (!supported) snprintf(text, sizeof text, "%s has no %s interface", MODEL_NAME, interface_name);
-        else snprintf(text, sizeof text, "instantiation token %s is not %s's %s", token, MODEL_NAME, INSTANTIATION_TOKEN);
+        else snprintf(text, sizeof text, "instantiation token %s is not %s's %s", token, MODEL_NAME,
+                      INSTANTIATION_TOKEN);
         logger(environment, fmi3Error, "logStatusError", text);
         return NULL;
     }
@@ -182,12 +183,12 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String name, fmi3String token, fmi3
                                          fmi3LogMessageCallback logger, fmi3IntermediateUpdateCallback update) {
     Instance *m;
     (void)resources; (void)visible; (void)required; (void)update;
-    if (event_mode_used && !HAS_EVENT_MODE && logger != NULL) {
-        logger(environment, fmi3Error, "logStatusError", MODEL_NAME " has no event mode (hasEventMode is false)");
+    if (event_mode_used && !HAS_EVENT_MODE) {
+        if (logger) logger(environment, fmi3Error, "logStatusError", MODEL_NAME " has no event mode (hasEventMode)");
         return NULL;
     }
-    if (n_required > 0 && logger != NULL) {
-        logger(environment, fmi3Error, "logStatusError", MODEL_NAME " provides no intermediate variables");
+    if (n_required > 0) {
+        if (logger) logger(environment, fmi3Error, "logStatusError", MODEL_NAME " has no intermediate variables");
         return NULL;
     }
     m = instantiate(name, token, 0, HAS_CO_SIMULATION, logging, environment, logger);
@@ -615,8 +616,8 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean no_set
     INSTANCE;
     (void)no_set_prior;
     if (!is_interface(m, "fmi3CompletedIntegratorStep", 1)) return fmi3Error;
-    *enter_event_mode = fmi3False;
-    *terminate = fmi3False;
+    if (enter_event_mode) *enter_event_mode = fmi3False;
+    if (terminate) *terminate = fmi3False;
     return fmi3OK;
 }
 

@@ -126,6 +126,11 @@ def test_every_fmi3_function_of_the_header_is_exported_and_fmpy_loads_them(c_fmu
         for kind in (FMU3Model, FMU3Slave, FMU3ScheduledExecution):
             loaded = kind(guid=description.guid, unzipDirectory=unzipped, modelIdentifier=identifier)
             loaded.freeLibrary()
+    for function in sorted(declared - {"fmi3GetVersion", "fmi3FreeInstance"}):
+        if not function.startswith("fmi3Instantiate"):  # a NULL instance: fmi3Error, never a crash
+            call = getattr(exported, function)
+            call.restype = ctypes.c_int
+            assert call(*[None] * 10) == 3, function
 
 
 # --- the bouncing ball ------------------------------------------------------------------------------------
@@ -292,6 +297,21 @@ def test_every_output_of_all_types_is_its_input(c_fmus3, opened, kind):
         assert _bits(kind_name, got) == _bits(kind_name, values), name
 
 
+@pytest.mark.parametrize("interface", ["CoSimulation", "ModelExchange"])
+def test_fmpy_simulates_all_types_with_start_values_of_every_type(c_fmus3, interface):
+    """FMPy's simulate_fmu sets the start values (a Binary as hex text) and records the numeric outputs (it
+    records no String or Binary column)."""
+    starts = {"float32_in": 0.25, "uint64_in": 2 ** 64 - 1, "int8_in": -128, "boolean_in": True,
+              "enumeration_in": 2, "array_in": [4.0, 5.0, 6.0], "string_in": "héllo", "binary_in": "0061"}
+    result = simulate_fmu(str(c_fmus3["AllTypes3"]), fmi_type=interface, stop_time=0.1, output_interval=0.05,
+                          start_values=starts)
+    assert "string_out" not in result.dtype.names and "binary_out" not in result.dtype.names
+    for name in ("float32", "uint64", "int8", "boolean", "enumeration"):
+        assert list(result[f"{name}_out"]) == [starts[f"{name}_in"]] * 3, name
+    assert result["array_out"].tolist() == [[4.0, 5.0, 6.0]] * 3
+    assert list(result["int16_out"]) == [-16] * 3  # the model description's start
+
+
 def test_all_types_refuses_what_it_cannot_hold_or_set(c_fmus3, opened):
     types = opened(c_fmus3["AllTypes3"])
     types.initialize()
@@ -325,6 +345,13 @@ def test_the_calls_the_fmus_do_not_support_fail_cleanly_with_a_message(c_fmus3, 
     assert f.doStep(0.0, 0.1)[3] == pytest.approx(0.1)  # still working
     with pytest.raises(Exception, match="Failed to instantiate"):
         opened(c_fmus3["Ticker3"])  # no Co-Simulation interface
+    wrong = FMU3Slave(guid="{not-its-token}", unzipDirectory=ball.fmu.unzipDirectory,
+                      modelIdentifier="BouncingBall3", instanceName="wrong")
+    logged = []
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        wrong.instantiate(logMessage=lambda env, status, category, message: logged.append(message.decode()))
+    assert logged == ["instantiation token {not-its-token} is not BouncingBall3's " + ball.description.guid]
+    wrong.freeLibrary()
     ticker = opened(c_fmus3["Ticker3"], kind=FMU3Model)
     ticker.refused(lambda: ticker.fmu.fmi3DoStep(ticker.fmu.component, 0.0, 0.1, True, None, None, None, None),
                    "fmi3DoStep is a Co-Simulation function")
