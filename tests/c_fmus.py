@@ -151,14 +151,16 @@ BALL_G, BALL_E, BALL_H0 = 9.81, 0.7, 1.0  # BouncingBall's start values (g, e, h
 BALL_REST_SPEED = 0.01  # m/s (BouncingBall.c's REST_SPEED)
 
 
-def bounce_times(stop: float) -> list[float]:
-    """The ball's impacts, in closed form: the first after sqrt(2 h0 / g), then 2 v_n / g apart, v shrinking by
-    e each time; none after the one that leaves slower than BALL_REST_SPEED (18 bounces, the last at 2.55 s)."""
-    t, v, times = math.sqrt(2 * BALL_H0 / BALL_G), math.sqrt(2 * BALL_G * BALL_H0), []
+def bounce_times(stop: float, h0: float = BALL_H0, g: float = BALL_G, e: float = BALL_E,
+                 rest_speed: float = BALL_REST_SPEED) -> list[float]:
+    """The ball's impacts before ``stop``, in closed form: the first after sqrt(2 h0 / g), then 2 v_n / g apart,
+    v shrinking by e each time; none after the one that leaves slower than rest_speed (with the start values:
+    18 bounces, the last at 2.55 s).  BouncingBall3 (c_fmus3.py) bounces the same way."""
+    t, v, times = math.sqrt(2 * h0 / g), math.sqrt(2 * g * h0), []
     while t < stop:
         times.append(t)
-        v *= BALL_E
-        if v < BALL_REST_SPEED:
+        v *= e
+        if v < rest_speed:
             break
-        t += 2 * v / BALL_G
+        t += 2 * v / g
     return times

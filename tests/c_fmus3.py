@@ -21,6 +21,9 @@ The FMUs (:data:`MODELS`; value references in :data:`MODELS` ``[name].variables`
   indicator ``z`` is the input ``u``; ``touched`` latches (and ``t_touch`` records) u's first fall through 0.
 - ``build("BouncingBall3", dest, identifier="NoState3", can_get_and_set_state=False)``: the ball without state
   access (the conftest fixture's ``NoState3``).
+
+The ball's closed forms, for references that share no code with the C: ``bounce_times(stop)`` (c_fmus.py's:
+BouncingBall3 bounces as BouncingBall does) and :func:`ball_state` (h, v, bounces at a time).
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from c_fmus import HEADERS, SOURCES, compiler
+from c_fmus import BALL_E, BALL_G, BALL_H0, BALL_REST_SPEED, HEADERS, SOURCES, bounce_times, compiler
 
 PLATFORM = "x86_64-linux"  # FMI 3.0's platform tuple (c_fmus builds for x86_64 Linux only as well)
 CAPACITY = 256  # bytes of a String (with its terminating zero) or Binary variable (fmu3_frame.c)
@@ -120,13 +123,13 @@ MODELS: dict[str, Model] = {
     "BouncingBall3": Model(
         "BouncingBall3",
         (TIME,
-         Var("h", "Float64", "output", 1, 1.0, unit="m", depends_on=("h",)),
+         Var("h", "Float64", "output", 1, BALL_H0, unit="m", depends_on=("h",)),
          Var("der_h", "Float64", "local", 2, unit="m/s", depends_on=("v",), derivative_of="h"),
          Var("v", "Float64", "output", 3, 0.0, unit="m/s", depends_on=("v",)),
          Var("der_v", "Float64", "local", 4, unit="m/s2", derivative_of="v"),
-         Var("g", "Float64", "parameter", 5, 9.81, unit="m/s2"),
-         Var("e", "Float64", "parameter", 6, 0.7),
-         Var("v_min", "Float64", "parameter", 7, 0.01, unit="m/s"),
+         Var("g", "Float64", "parameter", 5, BALL_G, unit="m/s2"),
+         Var("e", "Float64", "parameter", 6, BALL_E),
+         Var("v_min", "Float64", "parameter", 7, BALL_REST_SPEED, unit="m/s"),
          Var("bounces", "Int32", "output", 8),
          Var("resting", "Boolean", "local", 9)),
         event_indicators=("h",), might_return_early=True, has_event_mode=True,
@@ -344,9 +347,12 @@ def build(name: str, dest: Path, *, can_get_and_set_state: bool = True, early_re
     binaries.mkdir(parents=True, exist_ok=True)
     (folder / "variables.h").write_text(variables_header(name, identifier, **flags))
     library = binaries / f"{identifier}.so"
-    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Wextra", "-Werror", f"-I{folder}", f"-I{HEADERS}",
-                    f"-I{SOURCES}", "-o", str(library), str(SOURCES / f"{MODELS[name].source}.c"), "-lm"],
-                   check=True, capture_output=True, text=True)
+    source = SOURCES / f"{MODELS[name].source}.c"
+    done = subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Wextra", "-Werror", f"-I{folder}",
+                           f"-I{HEADERS}", f"-I{SOURCES}", "-o", str(library), str(source), "-lm"],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"{cc} could not compile {source} for {identifier}:\n{done.stderr}")
     (folder / "modelDescription.xml").write_text(model_description(name, identifier, **flags))
     fmu = dest / f"{identifier}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
@@ -355,26 +361,10 @@ def build(name: str, dest: Path, *, can_get_and_set_state: bool = True, early_re
     return fmu
 
 
-BALL_G, BALL_E, BALL_H0, BALL_V_MIN = 9.81, 0.7, 1.0, 0.01  # BouncingBall3's start values (g, e, h, v_min)
-
-
-def bounce_times(stop: float, h0: float = BALL_H0, g: float = BALL_G, e: float = BALL_E,
-                 v_min: float = BALL_V_MIN) -> list[float]:
-    """BouncingBall3's impacts before ``stop``, in closed form: the first after sqrt(2 h0 / g), then 2 v_n / g
-    apart, v shrinking by e each time; none after the bounce that leaves slower than v_min (the ball rests)."""
-    t, v, times = math.sqrt(2 * h0 / g), math.sqrt(2 * g * h0), []
-    while t < stop:
-        times.append(t)
-        v *= e
-        if v < v_min:
-            break
-        t += 2 * v / g
-    return times
-
-
 def ball_state(t: float, h0: float = BALL_H0, g: float = BALL_G, e: float = BALL_E,
-               v_min: float = BALL_V_MIN) -> tuple[float, float, int]:
-    """(h, v, bounces) of BouncingBall3 at ``t`` (after the bounce, at a bounce instant), in closed form."""
+               v_min: float = BALL_REST_SPEED) -> tuple[float, float, int]:
+    """(h, v, bounces) of BouncingBall3 at ``t`` (after the bounce, at a bounce instant), in closed form; its
+    bounce instants are c_fmus.bounce_times (imported here)."""
     impacts = bounce_times(math.nextafter(t, math.inf), h0, g, e, v_min)
     if not impacts:
         return h0 - 0.5 * g * t * t, -g * t, 0

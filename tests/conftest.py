@@ -32,19 +32,26 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
     return {model.name: build_fmu.build(model, dest) for model in build_fmu.MODELS}
 
 
-@pytest.fixture(scope="session")
-def c_fmus(tmp_path_factory) -> dict[str, Path]:
-    """The C test FMUs of tests/cfmus/ (tests/c_fmus.py), built with the system compiler; skipped without one,
-    a failure in CI."""
+def _need_a_compiler() -> None:
+    """Skip without a C compiler (a failure in CI)."""
     import os
 
-    from c_fmus import MODELS, build, compiler
+    from c_fmus import compiler
 
     if compiler() is None:
         reason = "no C compiler: install gcc to build the C test FMUs"
         if os.environ.get("CI"):
             pytest.fail(f"{reason} (CI is set: a missing tool is a failure, not a skip)")
         pytest.skip(reason)
+
+
+@pytest.fixture(scope="session")
+def c_fmus(tmp_path_factory) -> dict[str, Path]:
+    """The C test FMUs of tests/cfmus/ (tests/c_fmus.py), built with the system compiler; skipped without one,
+    a failure in CI."""
+    from c_fmus import MODELS, build
+
+    _need_a_compiler()
     dest = tmp_path_factory.mktemp("c-fmus")
     fmus = {name: build(name, dest) for name in MODELS}
     fmus["BouncingBallNoRollback"] = build("BouncingBall", dest, can_roll_back=False)
@@ -55,17 +62,11 @@ def c_fmus(tmp_path_factory) -> dict[str, Path]:
 def c_fmus3(tmp_path_factory) -> dict[str, Path]:
     """The FMI 3.0 C test FMUs (tests/c_fmus3.py): every model of c_fmus3.MODELS, BouncingBall3NoEarlyReturn
     (never returns early) and NoState3 (the ball without state access), compiled two at a time."""
-    import os
     from concurrent.futures import ThreadPoolExecutor
 
-    from c_fmus import compiler
     from c_fmus3 import MODELS, build
 
-    if compiler() is None:
-        reason = "no C compiler: install gcc to build the C test FMUs"
-        if os.environ.get("CI"):
-            pytest.fail(f"{reason} (CI is set: a missing tool is a failure, not a skip)")
-        pytest.skip(reason)
+    _need_a_compiler()
     dest = tmp_path_factory.mktemp("c-fmus3")
     variants = {name: (name, {}) for name in MODELS}
     variants["BouncingBall3NoEarlyReturn"] = ("BouncingBall3", {"early_return": False})
