@@ -455,9 +455,13 @@ class Master(Watchdog):
             if not self.fixed_step:
                 target, firing = self._next_time_events(t, grid_next)
             saved = self._save_states() if self._saves_states else None
-            size = self._step_all(t, target - t, saved)
-            if size < target - t:  # an instance stopped at an event of its own: every instance is there
-                target, firing = t + size, []
+            requested = target - t
+            size = self._step_all(t, requested, saved)
+            # An instance that stopped at an event of its own (every instance is then there) stops there again
+            # only when the very same step is repeated: ``replay`` is what to repeat to get back to that event.
+            replay = None
+            if size < requested:
+                target, firing, replay = t + size, [], requested
             pending = self._pending_events()
             if pending:  # a Model Exchange instance at an event it has not handled: first its left limit
                 self._read_values()
@@ -467,9 +471,10 @@ class Master(Watchdog):
             crossing = self._first_crossing(indicator_values, new_values)
             if crossing is not None and self.roll_back:
                 if pending:
-                    target, crossing = self._verify_at_pending(t, target - t, saved, indicator_values, crossing)
+                    target, crossing = self._verify_at_pending(t, target - t, saved, indicator_values, crossing,
+                                                               replay or requested)
                 else:
-                    target, crossing = self._locate(t, target - t, saved, indicator_values, crossing)
+                    target, crossing = self._locate(t, target - t, saved, indicator_values, crossing, replay=replay)
                 firing = []
                 pending = self._pending_events()
                 new_values = self._indicator_values()
@@ -562,7 +567,7 @@ class Master(Watchdog):
         return target, [name for name, values, position in self._time_reads
                         if values[position] > after and abs(values[position] - target) <= slack]
 
-    def _verify_at_pending(self, t, size, saved, values_at_start, crossing):
+    def _verify_at_pending(self, t, size, saved, values_at_start, crossing, replay):
         """A master indicator crossed in a step that ended at a Model Exchange instance's own event: one trial
         just before the event (by 0.45 of the tolerance) tells whether the crossing is that event's (then the
         step is taken again up to the event, which comes back pending) or an earlier one (located as usual)."""
@@ -576,12 +581,13 @@ class Master(Watchdog):
             if self._first_crossing(values_at_start, self._indicator_values()) is not None:
                 return self._locate(t, trial, saved, values_at_start, crossing, counted=True)
             self._restore_states(saved)
-            self._step_all(t, size)
+            self._step_all(t, replay)
             self._read_values()
         return t + size, crossing
 
-    def _locate(self, t, size, saved, values_at_start, crossing, counted=False):
-        """Roll back and shrink the step onto the earliest crossing; leaves every instance at the event."""
+    def _locate(self, t, size, saved, values_at_start, crossing, counted=False, replay=None):
+        """Roll back and shrink the step onto the earliest crossing; leaves every instance at the event.  A step
+        that ended at an instance's own event (``size``) is taken again as ``replay`` where the crossing is there."""
         if not counted:
             self.stats.rollbacks += 1
         first_name, _ = crossing
@@ -601,6 +607,8 @@ class Master(Watchdog):
 
         start_value = values_at_start[index] if is_real else None
         hints = [when - t for values, position in self._hint_reads if 0.0 < (when := values[position]) - t <= size]
+        if replay is not None:  # the instant an instance stopped at its own event: tried first, and verified
+            hints.append(size)
         try:
             lo, hi, _ = events.locate(event_at, 0.0, start_value, size, tracked_value(), self.tolerance,
                                       guess=min(hints, default=None))
@@ -619,7 +627,7 @@ class Master(Watchdog):
         else:  # the restored state: what was recorded at t, read again (the values hold the last trial's)
             self._read_values()
             self._record(t + hi)
-        self._step_all(t, hi)
+        self._step_all(t, replay if replay is not None and hi == size else hi)
         self._exchange()
         found = self._first_crossing(values_at_start, self._indicator_values())
         return t + hi, (found if found is not None else crossing)
@@ -808,7 +816,8 @@ class Master(Watchdog):
         dtypes = [("time", np.float64)]
         for slave in self.slaves.values():
             for column, v in slave.columns():
-                dtypes.append((f"{slave.name}.{column}", _DTYPES.get(family(v.type), np.int64)))
+                dtypes.append((f"{slave.name}.{column}",
+                               np.uint64 if v.type == "UInt64" else _DTYPES.get(family(v.type), np.int64)))
         values = np.array(self.rows, dtype=dtypes)
         return SimulationResult(values, self.stats, list(self.log.messages), complete, error, self.parameters,
                                 getattr(self, "_ended_by", None))
