@@ -320,6 +320,10 @@ def register_cli(subparsers) -> None:
     parser.add_argument("--loop", action="store_true",
                         help="measure the master's own cost instead: its loop against a bare FMU2Slave loop on the "
                              "same steps, location trials per state event, a simulate process's CPU time")
+    parser.add_argument("--forms", action="store_true",
+                        help="the 4-step scenario in each form instead: FMI 2.0 and 3.0 Co-Simulation pairs, the FMI "
+                             "3.0 Model Exchange plant (CVODE, solve_ivp) with the FMI 2.0 controller and with the "
+                             "FMI 3.0 ME controller: events, accuracy, doStep and derivative calls, time")
     parser.add_argument("--from-json", type=Path, metavar="FILE",
                         help="measure nothing: print the table of, and plot, the measurements in FILE (written by "
                              "--output)")
@@ -327,6 +331,17 @@ def register_cli(subparsers) -> None:
 
 
 def run_bench_cli(args, parser) -> int:
+    if args.forms:
+        if args.loop:
+            parser.error("--forms and --loop: one benchmark at a time")
+        from harness.bench_forms import run_forms_bench
+
+        print("the 4-step scenario (Fig. 6) in each form, against the closed-form reference:", flush=True)
+        results = run_forms_bench(repeats=2 if args.quick else 5)
+        if args.output:
+            write_json(args.output, results)
+            print(f"wrote {args.output}")
+        return 0
     if args.loop:
         from harness.bench_loop import run_loop_bench
 

@@ -28,9 +28,10 @@ from pathlib import Path
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 from harness.cosim.master import Master
-from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
+from harness.scenario import CONTROLLER_FMU, CONTROLLER_FMU3, PLANT_FMU, PLANT_FMU3, approach_and_touch_system
 
 OLD_CODE_PATH_IMPORTS = ("harness.bench", "harness.design", "harness.figures", "harness.reference",
                          "harness.simulate_cli", "scipy.optimize", "numpy")
@@ -74,6 +75,66 @@ def _bare_loop_seconds(plant: _BareSlave, controller: _BareSlave, steps: list[fl
         controller.slave.doStep(t, h)
         t += h
     return time.perf_counter() - started
+
+
+class _BareSlave3:
+    """One FMI 3.0 FMU, loaded once, driven with FMPy's FMU3Slave and nothing else."""
+
+    def __init__(self, path: Path, name: str):
+        description = read_model_description(str(path))
+        self.folder = extract(str(path))
+        self.refs = {v.name: v.valueReference for v in description.modelVariables}
+        self.slave = FMU3Slave(guid=description.guid, unzipDirectory=self.folder,
+                               modelIdentifier=description.coSimulation.modelIdentifier, instanceName=name)
+        self.slave.instantiate()
+
+    def close(self) -> None:
+        self.slave.terminate()
+        self.slave.fmi3FreeInstance(self.slave.component)
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _bare_loop3_seconds(plant: _BareSlave3, controller: _BareSlave3, steps: list[float]) -> float:
+    p, c = plant.refs, controller.refs
+    for bare in (plant, controller):
+        bare.slave.reset()
+    controller.slave.setInt32([c["strategy"]], [4])
+    plant.slave.setFloat64([p["x1_start"], p["delta"]], [0.0, 0.1])
+    for bare in (plant, controller):
+        bare.slave.enterInitializationMode(startTime=0.0, stopTime=1.0)
+    controller.slave.exitInitializationMode()
+    (v_approach,) = controller.slave.getFloat64([c["v_approach"]])
+    plant.slave.setFloat64([p["v_start"]], [v_approach])
+    plant.slave.exitInitializationMode()
+    fc, q, fc_in, q_in = [p["Fc"]], [c["Q"]], [c["Fc"]], [p["Q"]]
+    started = time.perf_counter()
+    t = 0.0
+    for h in steps:
+        controller.slave.setFloat64(fc_in, plant.slave.getFloat64(fc))
+        plant.slave.setFloat64(q_in, controller.slave.getFloat64(q))
+        plant.slave.doStep(t, h)
+        controller.slave.doStep(t, h)
+        t += h
+    return time.perf_counter() - started
+
+
+def loop_overhead_fmi3(step: float, repeats: int) -> dict:
+    """The same as ``loop_overhead`` with the FMI 3.0 editions (Co-Simulation) and a bare FMU3Slave loop."""
+    system = approach_and_touch_system(4, plant_fmu=PLANT_FMU3, controller_fmu=CONTROLLER_FMU3)
+    nominal = Master(system, step=step).simulate(0.0, 1.0)
+    steps = np.diff(np.unique(nominal.values["time"])).tolist()
+    plant, controller = _BareSlave3(PLANT_FMU3, "plant"), _BareSlave3(CONTROLLER_FMU3, "controller")
+    master_seconds, bare_seconds = [], []
+    try:
+        for _ in range(repeats):
+            master_seconds.append(Master(system, step=step).simulate(0.0, 1.0).statistics.loop_seconds)
+            bare_seconds.append(_bare_loop3_seconds(plant, controller, steps))
+    finally:
+        plant.close()
+        controller.close()
+    master, bare = statistics.median(master_seconds), statistics.median(bare_seconds)
+    return {"step": step, "communication_steps": len(steps), "master_loop_s": master, "bare_loop_s": bare,
+            "ratio": master / bare, "fmi_version": "3.0"}
 
 
 def loop_overhead(step: float, repeats: int) -> dict:
@@ -138,6 +199,13 @@ def run_loop_bench(repeats: int = 5) -> dict:
         results["loop"].append(row)
         print(f"  h = {step:g} s: master loop {row['master_loop_s'] * 1e3:.1f} ms, bare FMU2Slave loop "
               f"{row['bare_loop_s'] * 1e3:.1f} ms over the same {row['communication_steps']} steps: "
+              f"{row['ratio']:.2f}x", flush=True)
+    results["loop_fmi3"] = []
+    for step in (1e-3, 1e-2):
+        row = loop_overhead_fmi3(step, repeats)
+        results["loop_fmi3"].append(row)
+        print(f"  FMI 3.0 editions, h = {step:g} s: master loop {row['master_loop_s'] * 1e3:.1f} ms, bare FMU3Slave "
+              f"loop {row['bare_loop_s'] * 1e3:.1f} ms over the same {row['communication_steps']} steps: "
               f"{row['ratio']:.2f}x", flush=True)
     for row in results["events"]:
         print(f"  {row['case']}: {row['state_events']} state events, {row['location_trials']} location trials, "

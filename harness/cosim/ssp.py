@@ -173,7 +173,8 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
             bindings = etree.SubElement(component, _q(SSD, "ParameterBindings"))
             for set_name, start_values in sets:
                 _parameter_binding(bindings, set_name, start_values, variables, f"{instance.name} ({fmu.name})")
-    connections = etree.SubElement(system_node, _q(SSD, "Connections"))
+    # (SSD's schema wants an ssd:Connections element to hold at least one connection)
+    connections = etree.SubElement(system_node, _q(SSD, "Connections")) if system.connections else None
     for connection in system.connections:
         (start, start_name), (end, end_name) = _split(connection.source), _split(connection.target)
         for instance, variable in ((start, start_name), (end, end_name)):

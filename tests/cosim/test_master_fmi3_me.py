@@ -217,3 +217,73 @@ def test_asking_for_an_interface_the_fmu_lacks_names_the_ones_it_has(c_fmus):
     system = System([Instance("ramp", c_fmus["Ramp"], interface=MODEL_EXCHANGE)])
     with pytest.raises(MasterError, match="has no ModelExchange interface.*CoSimulation"):
         Master(system, step=0.1).simulate(0.0, 0.1)
+
+
+# --- how a system says which interface -----------------------------------------------------------------------
+
+
+def test_an_ssp_components_implementation_attribute_picks_the_interface(c_fmus, c_fmus3, tmp_path):
+    """SSP 1.0's ``implementation="ModelExchange"`` is written for an instance run through ME and read back."""
+    from harness.cosim.ssp import load_ssp, write_ssp
+
+    system = System([Instance("ball", c_fmus3["BouncingBall3NoEarlyReturn"], interface=MODEL_EXCHANGE),
+                     Instance("clock", c_fmus["Ramp"])])
+    path = write_ssp(tmp_path / "mixed.ssp", system)
+    read = load_ssp(path, tmp_path / "extracted").system
+    assert [instance.interface for instance in read.instances] == [MODEL_EXCHANGE, None]
+    result = Master(read, step=0.1).simulate(0.0, 1.0)
+    assert result.statistics.derivative_calls.get("ball", 0) > 0 and "clock" not in result.statistics.derivative_calls
+
+
+def test_an_ssp_component_with_an_unknown_implementation_is_refused(c_fmus, tmp_path):
+    import zipfile
+
+    from harness.cosim.ssp import SspError, load_ssp, write_ssp
+
+    path = write_ssp(tmp_path / "one.ssp", System([Instance("clock", c_fmus["Ramp"])]))
+    with zipfile.ZipFile(path) as archive:
+        members = {name: archive.read(name) for name in archive.namelist()}
+    members["SystemStructure.ssd"] = members["SystemStructure.ssd"].replace(
+        b'<ssd:Component ', b'<ssd:Component implementation="ScheduledExecution" ', 1)
+    with zipfile.ZipFile(tmp_path / "bad.ssp", "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    with pytest.raises(SspError, match="implementation 'ScheduledExecution'; allowed: any, CoSimulation, ModelExch"):
+        load_ssp(tmp_path / "bad.ssp", tmp_path / "x", validate=False)
+
+
+def run_cli(*args, cwd):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    return subprocess.run([sys.executable, "-m", "harness.cosim", "simulate", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=300,
+                          env={**__import__("os").environ, "PYTHONPATH": str(root)})
+
+
+def test_the_cli_runs_a_model_exchange_fmu_beside_a_co_simulation_one(c_fmus, c_fmus3, tmp_path):
+    done = run_cli("--fmu", f"ball={c_fmus3['BouncingBall3NoEarlyReturn']}", "--model-exchange", "ball",
+                   "--fmu", f"ticker={c_fmus3['Ticker3']}", "--connect", "ball.h", "ticker.u",
+                   "--stop-time", "1", "--step", "0.1", "--output", "r.csv", "--stats-json", "r.json", "--no-plot",
+                   cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "state event at t = 0.451523640" in done.stdout and "derivative evaluations" in done.stdout
+    stats = json.loads((tmp_path / "r.json").read_text())
+    assert [(f["instance"], f["fmi_version"], f["interface"]) for f in stats["fmus"]] == [
+        ("ball", "3.0", "ModelExchange"), ("ticker", "3.0", "ModelExchange")]
+    assert stats["counts"]["derivative_calls"]["ball"] > 0
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["--model-exchange", "nobody"], "--model-exchange nobody: no instance 'nobody'; instances: clock"),
+    (["--model-exchange", "clock"], "--model-exchange clock: Ramp.fmu has no ModelExchange interface; it has: "
+                                    "CoSimulation"),
+    (["--model-exchange", "clock", "--model-exchange", "clock"], "given twice"),
+    (["--integrator", "euler"], "invalid choice: 'euler'"),
+])
+def test_model_exchange_options_that_cannot_apply_are_usage_errors(c_fmus, tmp_path, args, needle):
+    done = run_cli("--fmu", f"clock={c_fmus['Ramp']}", *args, "--no-plot", cwd=tmp_path)
+    assert done.returncode == 2 and needle in done.stderr, done.stderr
+    assert not (tmp_path / "results").exists()
