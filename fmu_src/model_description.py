@@ -23,9 +23,11 @@ BASE_UNITS = {
     "s": {"s": 1},
     "kg": {"kg": 1},
     "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
     "N": {"kg": 1, "m": 1, "s": -2},
     "N/m": {"kg": 1, "s": -2},
     "N.s/m": {"kg": 1, "s": -1},
+    "N/s": {"kg": 1, "m": 1, "s": -3},
 }
 
 # Order of the optional elements of fmiModelDescription in the FMI 2.0 schema, after the interface types.
@@ -113,12 +115,92 @@ def _unit_definitions(unit_names: list[str]) -> Element:
     return definitions
 
 
-def _insert_in_schema_order(root: Element, element: Element) -> None:
-    rank = _SCHEMA_ORDER.index(element.tag)
+def _insert_in_schema_order(root: Element, element: Element, order: list[str] = _SCHEMA_ORDER) -> None:
+    rank = order.index(element.tag)
     position = 0
     for position, child in enumerate(list(root)):  # noqa: B007 - position is used after the loop
-        if child.tag in _SCHEMA_ORDER and _SCHEMA_ORDER.index(child.tag) > rank:
+        if child.tag in order and order.index(child.tag) > rank:
             break
     else:
         position = len(root)
     root.insert(position, element)
+
+
+# --- FMI 3.0 (pythonfmu3) -----------------------------------------------------------------------------
+
+# Order of the optional elements of fmiModelDescription in the FMI 3.0 schema, after the interface types.
+_SCHEMA_ORDER_FMI3 = ["ModelExchange", "CoSimulation", "ScheduledExecution", "UnitDefinitions", "TypeDefinitions",
+                      "LogCategories", "DefaultExperiment", "ModelVariables", "ModelStructure"]
+_FMI3_TYPES = ("Float64", "Int32", "Boolean")  # all these FMUs use (pythonfmu3 implements no smaller types)
+
+
+def complete_fmi3(
+    root: Element,
+    units: dict[str, str],
+    descriptions: dict[str, str],
+    dependencies: dict[str, list[str]],
+    initial_dependencies: dict[str, list[str]],
+    nominals: dict[str, float] | None = None,
+) -> Element:
+    """The FMI 3.0 counterpart of ``complete``: pythonfmu3 writes no units on its own variables' elements
+    (its ``Unit`` API needs the definitions by hand), no descriptions, and a ``ModelStructure`` without
+    dependencies, which a master reads as "every output depends on every input": an algebraic loop between
+    plant and controller.  Dependencies are by value reference in FMI 3.0.
+
+    * ``dependencies``: for every output, state derivative and event indicator, the variables (inputs and
+      continuous states) it depends on in continuous time or at a communication point; required for each;
+    * ``initial_dependencies``: what each initial unknown (outputs and states calculated at initialization,
+      calculated parameters, state derivatives) is calculated from; required for each;
+    * ``nominals``: the ``nominal`` attribute of Float64 variables (pythonfmu3 has no argument for it)."""
+    nominals = nominals or {}
+    variables = root.find("ModelVariables")
+    elements = [variable for variable in variables if variable.tag in _FMI3_TYPES]
+    if len(elements) != len(variables):
+        raise ValueError(f"variables of types other than {_FMI3_TYPES}: "
+                         f"{sorted({v.tag for v in variables} - set(_FMI3_TYPES))}")
+    by_name = {variable.get("name"): variable for variable in elements}
+    missing = sorted((set(units) | set(descriptions) | set(dependencies) | set(initial_dependencies) | set(nominals)
+                      | {name for names in [*dependencies.values(), *initial_dependencies.values()]
+                         for name in names}) - set(by_name))
+    if missing:
+        raise ValueError(f"model_description tables name variables the model does not have: {missing}")
+    for name, variable in by_name.items():
+        if name in descriptions:
+            variable.set("description", descriptions[name])
+        if name in units:
+            if variable.tag != "Float64":
+                raise ValueError(f"variable {name!r} has a unit but is not a Float64")
+            variable.set("unit", units[name])
+        if name in nominals:
+            variable.set("nominal", repr(float(nominals[name])))
+    _insert_in_schema_order(root, _unit_definitions(sorted(set(units.values()))), _SCHEMA_ORDER_FMI3)
+
+    structure = root.find("ModelStructure")
+    indicators = [child.get("valueReference") for child in structure if child.tag == "EventIndicator"]
+    for child in list(structure):
+        structure.remove(child)
+    name_of = {variable.get("valueReference"): name for name, variable in by_name.items()}
+
+    def unknown(tag: str, name: str, table: dict[str, list[str]]) -> None:
+        if name not in table:
+            raise ValueError(f"the model_description tables must say what {name!r} ({tag}) depends on")
+        references = " ".join(sorted((by_name[known].get("valueReference") for known in table[name]), key=int))
+        SubElement(structure, tag, attrib={"valueReference": by_name[name].get("valueReference"),
+                                           "dependencies": references})
+
+    derivatives = [name for name, v in by_name.items() if v.get("derivative") is not None]
+    states = [name_of[by_name[name].get("derivative")] for name in derivatives]
+    for name, variable in by_name.items():
+        if variable.get("causality") == "output":
+            unknown("Output", name, dependencies)
+    for name in derivatives:
+        unknown("ContinuousStateDerivative", name, dependencies)
+    for name, variable in by_name.items():
+        calculated = variable.get("initial") in (None, "approx", "calculated")
+        if (variable.get("causality") == "output" and calculated) \
+                or variable.get("causality") == "calculatedParameter" \
+                or ((name in derivatives or name in states) and calculated):
+            unknown("InitialUnknown", name, initial_dependencies)
+    for reference in indicators:
+        unknown("EventIndicator", name_of[reference], dependencies)
+    return root
