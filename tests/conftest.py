@@ -33,6 +33,14 @@ def built_fmus(tmp_path_factory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="session")
+def built_fmi3_fmus(built_fmus) -> dict[str, Path]:
+    """The FMI 3.0 editions (build_fmu.FMI3_MODELS) built from the current sources, in ``fmi3/`` beside the
+    FMI 2.0 ones of ``built_fmus`` (the layout of dist/)."""
+    dest = next(iter(built_fmus.values())).parent
+    return {model.name: build_fmu.build(model, dest) for model in build_fmu.FMI3_MODELS}
+
+
+@pytest.fixture(scope="session")
 def c_fmus(tmp_path_factory) -> dict[str, Path]:
     """The C test FMUs of tests/cfmus/ (tests/c_fmus.py), built with the system compiler; skipped without one,
     a failure in CI."""

@@ -10,9 +10,12 @@ import pytest
 
 import build_fmu
 
+FMUS = [*(f"{model.name}.fmu" for model in build_fmu.MODELS),
+        *(f"{build_fmu.FMI3_FOLDER}/{model.name}.fmu" for model in build_fmu.FMI3_MODELS)]
+
 
 @pytest.fixture(scope="module")
-def built_dist(built_fmus):
+def built_dist(built_fmus, built_fmi3_fmus):
     """What ``python build_fmu.py`` writes, from the current sources, in a temporary folder."""
     dest = built_fmus[build_fmu.MODELS[0].name].parent
     if not (dest / build_fmu.SSP_NAME).exists():
@@ -39,7 +42,7 @@ def differences(committed, fresh) -> list[str]:
             if old_members.get(name) != new_members.get(name)] or ["the member order"]
 
 
-@pytest.mark.parametrize("name", [*(f"{model.name}.fmu" for model in build_fmu.MODELS), build_fmu.SSP_NAME])
+@pytest.mark.parametrize("name", [*FMUS, build_fmu.SSP_NAME])
 def test_dist_is_what_build_fmu_makes_of_the_sources(name, built_dist):
     committed = build_fmu.DIST / name
     assert committed.exists(), f"{committed} is missing: run `python build_fmu.py`"
@@ -50,7 +53,7 @@ def test_dist_is_what_build_fmu_makes_of_the_sources(name, built_dist):
 
 def test_building_twice_gives_the_same_bytes(tmp_path, built_dist):
     assert build_fmu.main(["--dest", str(tmp_path)]) == 0
-    for name in [*(f"{model.name}.fmu" for model in build_fmu.MODELS), build_fmu.SSP_NAME]:
+    for name in [*FMUS, build_fmu.SSP_NAME]:
         assert (tmp_path / name).read_bytes() == (built_dist / name).read_bytes(), name
 
 
@@ -112,3 +115,23 @@ def test_building_after_an_fmu_was_loaded_never_makes_an_fmu_without_binaries(tm
         assert "BINARIES" in out and "/ContactPlant." in out, out
     else:
         assert "REFUSED" in out and "has no FMU binaries" in out, out
+
+
+def test_the_fmi3_instantiation_token_and_bytes_follow_the_content_only(tmp_path, built_dist):
+    """pythonfmu3 writes a random instantiationToken (uuid1) and the build time: both are rewritten."""
+    from fmpy import read_model_description
+
+    fmu = built_dist / FMUS[len(build_fmu.MODELS)]
+    with zipfile.ZipFile(fmu) as archive:
+        description = archive.read("modelDescription.xml").decode()
+    token = read_model_description(fmu).guid
+    assert 'fmiVersion="3.0"' in description and re.fullmatch(r"\{[0-9a-f-]{36}\}", token)
+    assert "generationDateAndTime" not in description
+    as_pythonfmu3_writes_it = description.replace(token, "5f6e5e3a-f73a-11f1-9cf9-02fc00000001").replace(
+        "generationTool=", 'generationDateAndTime="2026-12-13T21:14:25+00:00" generationTool=')
+    again = build_fmu.make_reproducible(rewritten(fmu, tmp_path / "again.fmu",
+                                                  {"modelDescription.xml": as_pythonfmu3_writes_it.encode()}))
+    assert again.read_bytes() == fmu.read_bytes()
+    source = next(name for name in zipfile.ZipFile(fmu).namelist() if name.endswith("_physics.py"))
+    changed = build_fmu.make_reproducible(rewritten(fmu, tmp_path / "changed.fmu", {source: b"# changed\n"}))
+    assert read_model_description(changed).guid != token

@@ -19,7 +19,8 @@ from harness.fmu_sources import model_module
 roots = model_module("contact_plant_roots")
 
 SHARED_PAIRS = [("plant/contact_plant_roots.py", "controller/bangbang_roots.py"),
-                ("plant/contact_plant_pythonfmu.py", "controller/bangbang_pythonfmu.py")]
+                ("plant/contact_plant_pythonfmu.py", "controller/bangbang_pythonfmu.py"),
+                ("plant/contact_plant_pythonfmu3.py", "controller/bangbang_pythonfmu3.py")]
 
 
 def shipped_modules(fmu) -> dict[str, str]:

@@ -122,6 +122,7 @@ class ContactPlant(Fmi3SlaveBase, ModelExchange, CoSimulation):
         self._state = None  # set by exit_initialization_mode
         self._params = None  # the parameters, fixed from exit_initialization_mode on
         self._event_time = -math.inf
+        self._model_exchange = False  # set by the first Model Exchange call (see _output)
         for name in ("x1", "x2", "v", "gap", "Fc", "Fc_min", "event_time"):
             variability = Fmi3Variability.discrete if name == "event_time" else Fmi3Variability.continuous
             self.register_variable(Float64(name, causality=Fmi3Causality.output, initial=Fmi3Initial.calculated,
@@ -167,8 +168,8 @@ class ContactPlant(Fmi3SlaveBase, ModelExchange, CoSimulation):
             return gap(state, params)
         if name == "Fc":
             return contact_force(state, params)
-        if name == "Fc_min":
-            return smallest_force(state, params)
+        if name == "Fc_min":  # in CS the physics' exact minimum over the steps, as in the FMI 2.0 edition
+            return smallest_force(state, params) if self._model_exchange else state.min_contact_force
         if name == "event_time":
             return self._event_time
         return getattr(state, name)
@@ -233,6 +234,7 @@ class ContactPlant(Fmi3SlaveBase, ModelExchange, CoSimulation):
         return list(STATE_NOMINALS)
 
     def set_continuous_states(self, values):
+        self._model_exchange = True
         self._state = continuous_state(*values, self._state)
 
     def _derivatives(self):
@@ -252,6 +254,7 @@ class ContactPlant(Fmi3SlaveBase, ModelExchange, CoSimulation):
         return list(event_indicators(state, self.Q, params))
 
     def update_discrete_states(self):
+        self._model_exchange = True
         outcome = event_update(self._state, self.Q, self._params)
         self._state = outcome.state
         if outcome.change is not None:
@@ -262,7 +265,7 @@ class ContactPlant(Fmi3SlaveBase, ModelExchange, CoSimulation):
 
     def _get_fmu_state(self):
         s = self._state
-        return {"time": self.time, "Q": self.Q, "event_time": self._event_time,
+        return {"time": self.time, "Q": self.Q, "event_time": self._event_time, "me": self._model_exchange,
                 "state": None if s is None else [s.x1, s.x2, s.v, s.in_contact, s.impacts, s.min_contact_force,
                                                  s.gap]}
 
@@ -270,6 +273,7 @@ class ContactPlant(Fmi3SlaveBase, ModelExchange, CoSimulation):
         self.time = saved["time"]
         self.Q = saved["Q"]
         self._event_time = saved["event_time"]
+        self._model_exchange = saved["me"]
         values = saved["state"]
         self._state = None if values is None else PlantState(*values)
 
