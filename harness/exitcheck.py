@@ -3,7 +3,8 @@
 Each check starts fresh processes that load the FMUs, do their work and end on their own, and counts the
 exit statuses (README, Known limits):
 
-* ``fmpy simulate`` of each FMU with the README's commands (100 runs each);
+* ``fmpy simulate`` of each FMU with the README's commands (100 runs each), and of each FMI 3.0 edition
+  (``dist/fmi3/``) through each of its interfaces, Model Exchange and Co-Simulation (100 runs each);
 * a plain Python script that co-simulates both FMUs through ``harness.cosim.master`` and returns normally (100);
 * worker processes started with the ``spawn`` method, two at a time, each co-simulating the system once and
   sending its result back (50 worker lifetimes);
@@ -30,10 +31,26 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DIST = REPO_ROOT / "dist"
-DEFAULT_RUNS = {"fmpy-plant": 100, "fmpy-controller": 100, "script": 100, "spawn-workers": 50, "ecos-native": 20}
+DEFAULT_RUNS = {"fmpy-plant": 100, "fmpy-controller": 100,
+                "fmpy-plant-fmi3-me": 100, "fmpy-plant-fmi3-cs": 100,
+                "fmpy-controller-fmi3-me": 100, "fmpy-controller-fmi3-cs": 100,
+                "script": 100, "spawn-workers": 50, "ecos-native": 20}
+FMI3_FOLDER = "fmi3"  # the FMI 3.0 editions, under the dist folder (build_fmu.FMI3_FOLDER)
+FMPY_CHECKS = {  # check: (FMU under the dist folder, --interface-type or None)
+    "fmpy-plant": ("ContactPlant.fmu", None),
+    "fmpy-controller": ("BangBangController.fmu", None),
+    "fmpy-plant-fmi3-me": (f"{FMI3_FOLDER}/ContactPlant.fmu", "ModelExchange"),
+    "fmpy-plant-fmi3-cs": (f"{FMI3_FOLDER}/ContactPlant.fmu", "CoSimulation"),
+    "fmpy-controller-fmi3-me": (f"{FMI3_FOLDER}/BangBangController.fmu", "ModelExchange"),
+    "fmpy-controller-fmi3-cs": (f"{FMI3_FOLDER}/BangBangController.fmu", "CoSimulation"),
+}
 TITLES = {
     "fmpy-plant": "fmpy simulate ContactPlant.fmu",
     "fmpy-controller": "fmpy simulate BangBangController.fmu",
+    "fmpy-plant-fmi3-me": "fmpy simulate fmi3/ContactPlant.fmu, Model Exchange",
+    "fmpy-plant-fmi3-cs": "fmpy simulate fmi3/ContactPlant.fmu, Co-Simulation",
+    "fmpy-controller-fmi3-me": "fmpy simulate fmi3/BangBangController.fmu, Model Exchange",
+    "fmpy-controller-fmi3-cs": "fmpy simulate fmi3/BangBangController.fmu, Co-Simulation",
     "script": "plain script, both FMUs through harness.cosim.master",
     "spawn-workers": "spawn-mode workers, 2 at a time (worker lifetimes)",
     "ecos-native": "native ecos program, SSP (LD_PRELOAD libpython)",
@@ -99,10 +116,15 @@ def _run(count: Count, command: list[str], cwd: Path, output: Path | None, env=N
     count.add(done.returncode, work, done.stdout + done.stderr)
 
 
-def check_fmpy(count: Count, fmu: Path, runs: int, folder: Path) -> None:
+def check_fmpy(count: Count, fmu: Path, runs: int, folder: Path, interface: str | None = None) -> None:
     """The README's ``fmpy simulate`` command for ``fmu`` (the plant's Fig. 2 run, or the controller fed
-    from fc.csv)."""
+    from fc.csv), through the ``interface`` named (``--interface-type``; Model Exchange at a relative
+    tolerance of 1e-10, as the README runs it)."""
     fmpy = [sys.executable, "-m", "fmpy.cli", "simulate", str(fmu)]
+    if interface is not None:
+        fmpy += ["--interface-type", interface]
+        if interface == "ModelExchange":
+            fmpy += ["--relative-tolerance", "1e-10"]
     if fmu.stem == "ContactPlant":
         arguments = ["--start-values", "Q", "5", "delta", "0.2", "--stop-time", "10", "--output-interval", "0.01"]
         output = folder / "out.csv"
@@ -189,10 +211,9 @@ def run_checks(dist: Path = DIST, runs: int | None = None, checks=tuple(DEFAULT_
             count = Count(check)
             folder = Path(scratch) / check
             folder.mkdir()
-            if check == "fmpy-plant":
-                check_fmpy(count, dist / "ContactPlant.fmu", n, folder)
-            elif check == "fmpy-controller":
-                check_fmpy(count, dist / "BangBangController.fmu", n, folder)
+            if check in FMPY_CHECKS:
+                fmu, interface = FMPY_CHECKS[check]
+                check_fmpy(count, dist / fmu, n, folder, interface)
             elif check == "script":
                 check_script(count, dist, n, folder)
             elif check == "spawn-workers":
@@ -212,7 +233,8 @@ def table(counts: list[Count]) -> str:
 def register_cli(subparsers) -> None:
     parser = subparsers.add_parser("exitcheck", help="count clean process exits of hosts that load the FMUs",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", type=int, help="runs of every check (default: 100, 100, 100, 50, 20)")
+    parser.add_argument("--runs", type=int, help="runs of every check (default: "
+                        f"{', '.join(str(n) for n in DEFAULT_RUNS.values())})")
     parser.add_argument("--dist", type=Path, default=DIST, help="folder with the FMUs and the SSP (dist/)")
     parser.add_argument("--check", action="append", choices=tuple(DEFAULT_RUNS),
                         help="only this check (repeatable)")
@@ -222,7 +244,8 @@ def register_cli(subparsers) -> None:
 def run_exitcheck_cli(args, parser) -> int:
     if args.runs is not None and args.runs < 1:
         parser.error(f"--runs must be >= 1, got {args.runs}")
-    for name in ("ContactPlant.fmu", "BangBangController.fmu", "ApproachAndTouch.ssp"):
+    for name in ("ContactPlant.fmu", "BangBangController.fmu", "ApproachAndTouch.ssp",
+                 f"{FMI3_FOLDER}/ContactPlant.fmu", f"{FMI3_FOLDER}/BangBangController.fmu"):
         if not (args.dist / name).is_file():
             parser.error(f"--dist {args.dist}: {name} is missing (run python build_fmu.py)")
     counts = run_checks(args.dist, args.runs, tuple(args.check or DEFAULT_RUNS))

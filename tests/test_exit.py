@@ -15,8 +15,8 @@ RUNS = 5
 
 
 @pytest.fixture(scope="module")
-def fmu_folder(built_fmus):
-    folder = next(iter(built_fmus.values())).parent
+def fmu_folder(built_fmus, built_fmi3_fmus):
+    folder = next(iter(built_fmus.values())).parent  # the FMI 3.0 editions are in its fmi3/
     build_fmu.build_ssp(folder, built_fmus)
     return folder
 

@@ -240,10 +240,12 @@ def test_model_exchange_locates_contact_and_lift_off_with_damping(fmi3, tmp_path
     changes = mode_changes(result)
     assert [kind for _, kind in changes] == [True, False, True] == [kind for _, kind in expected]
     errors = [t - t_exact for (t, _), (t_exact, _) in zip(changes, expected)]
-    with capsys.disabled():
-        print(f"\n  ME, c = 2: {len(changes)} mode changes, largest time error {max(map(abs, errors)):.2g} s")
-    assert max(map(abs, errors)) < EVENT_TIME_TOLERANCE, errors
     final = exact.state(stop)
+    off = max(abs(result[name][-1] - final[name]) for name in ("x1", "x2", "v", "Fc"))
+    with capsys.disabled():
+        print(f"\n  ME, c = 2: {len(changes)} mode changes, largest time error {max(map(abs, errors)):.2g} s, "
+              f"final state off by {off:.2g}")
+    assert max(map(abs, errors)) < EVENT_TIME_TOLERANCE, errors
     for name in ("x1", "x2", "v", "Fc"):
         assert result[name][-1] == pytest.approx(final[name], abs=REST_TOLERANCE), name
     rest = {"x1": 0.1 + 5.0 / 100.0, "x2": -5.0 / 100.0, "v": 0.0, "Fc": 5.0}  # delta + Q/k, -Q/k, 0, Q
