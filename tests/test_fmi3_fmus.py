@@ -467,6 +467,42 @@ def test_co_simulation_takes_the_time_from_the_host(fmi3, tmp_path):
     assert result["t_contact"][-1] == 1.0
 
 
+GUARD_WIRING = """
+import ctypes, json, os, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Model, FMU3Slave
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+name = md.coSimulation.modelIdentifier
+instances = [kind(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=name, instanceName=kind.__name__)
+             for kind in (FMU3Model, FMU3Slave)]
+for instance in instances:
+    instance.instantiate()
+guard = next(module for module_name, module in sys.modules.items() if module_name.endswith("_pythonfmu3"))
+paths = sorted(guard._registered)
+found = [hasattr(ctypes.CDLL(path, mode=os.RTLD_NOLOAD), "finalizePythonInterpreter") for path in paths]
+print(json.dumps({"paths": paths, "found": found,
+                  "loaded": sorted(os.path.realpath(instance.dll._name) for instance in instances)}))
+for instance in instances:
+    instance.freeInstance()
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the guard is for the Linux binary")
+@pytest.mark.parametrize("model", ["ContactPlant", "BangBangController"])
+def test_in_a_python_host_each_fmi3_binary_registers_its_exit_guard(fmi3, model):
+    """pythonfmu3's binary has PythonFMU's exit use-after-free (README, Known limits): the FMU's guard is
+    registered once per loaded binary (an ME and a CS instance, two extracted copies), for exactly the
+    libraries the host loaded from ``binaries/x86_64-linux/``, each exporting ``finalizePythonInterpreter``."""
+    done = subprocess.run([sys.executable, "-c", GUARD_WIRING, str(fmi3[model])], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    wiring = json.loads(done.stdout.strip().splitlines()[-1])
+    assert [os.path.realpath(path) for path in wiring["paths"]] == wiring["loaded"], wiring
+    assert len(wiring["loaded"]) == 2 and all(wiring["found"]), wiring
+    assert all("/binaries/x86_64-linux/" in path for path in wiring["loaded"]), wiring
+
+
 # --- both editions in one process, and in ecos -----------------------------------------------------------------
 
 
