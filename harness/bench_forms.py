@@ -5,8 +5,7 @@ The forms: the FMI 2.0 Co-Simulation pair (the default), the FMI 3.0 CS pair, th
 the FMI 3.0 ME controller.  For each, against the closed-form reference (``harness.reference``): impacts, the
 contact's time error, the largest switch-time error, |Fc - Fd| at 1 s, doStep calls, derivative evaluations
 of the ME instances, and the median wall time of ``repeats`` runs, alternated so that load falls on all alike.
-Then the Fig. 2 case with an elastic bumper (c = 0, several onsets in 3 s): the ME plant's onsets against the
-reference's.
+Then the paper's Fig. 2 case (several onsets in 3 s): the ME plant's onsets against the reference's.
 """
 
 from __future__ import annotations
@@ -67,11 +66,12 @@ def measure_form(form: str, repeats: int) -> dict:
             "rows": len(values)}
 
 
-def elastic_onsets() -> dict:
-    trajectory = reference.simulate(reference.Plant(1.0, 100.0, 0.0, 0.2), 0.0, 0.0, 0.0, [FD], [], 3.0)
-    expected = [event.time for event in trajectory.events if "contact" in event.kind]
+def fig2_onsets() -> dict:
+    """The paper's Fig. 2 (Q = Fd from rest, delta = 0.2 m, several impacts): the ME plant's onsets against the
+    reference's."""
+    expected = [e["time"] for e in reference.scenario_metadata("fig2")["events"] if "contact" in e["kind"]]
     form = "FMI 3.0 ME plant (CVODE) + FMI 2.0 CS controller"
-    values = master_of(form, 0, {"plant.delta": 0.2, "plant.c": 0.0, "controller.c": 0.0}).simulate(0.0, 3.0).values
+    values = master_of(form, 0, {"plant.delta": 0.2}).simulate(0.0, 3.0).values
     onsets = changes(values, "plant.impacts")
     return {"form": form, "onsets": len(onsets), "expected_onsets": len(expected),
             "max_onset_error_s": max(abs(a - b) for a, b in zip(onsets, expected)) if onsets else None}
@@ -89,7 +89,7 @@ def run_forms_bench(repeats: int = 5) -> dict:
         row = measured[-1]
         row["wall_s"] = statistics.median(m["wall_s"] for m in measured)
         rows[form] = row
-    results = {"forms": list(rows.values()), "elastic": elastic_onsets(), "repeats": repeats}
+    results = {"forms": list(rows.values()), "fig2": fig2_onsets(), "repeats": repeats}
     print(forms_table(results))
     return results
 
@@ -108,7 +108,7 @@ def forms_table(results: dict) -> str:
     widths = [max(len(row[i]) for row in (header, *rows)) for i in range(len(header))]
     lines = ["  ".join(f"{cell:<{w}}" if i == 0 else f"{cell:>{w}}" for i, (cell, w) in enumerate(zip(row, widths)))
              for row in (header, *rows)]
-    elastic = results["elastic"]
-    lines.append(f"Fig. 2 with c = 0, {elastic['form']}: {elastic['onsets']} onsets (reference: "
-                 f"{elastic['expected_onsets']}), largest error {elastic['max_onset_error_s']:.1e} s")
+    fig2 = results["fig2"]
+    lines.append(f"Fig. 2, {fig2['form']}: {fig2['onsets']} onsets (reference: {fig2['expected_onsets']}), largest "
+                 f"error {fig2['max_onset_error_s']:.1e} s")
     return "\n".join(lines)

@@ -6,10 +6,13 @@ case with an elastic bumper (c = 0, several onsets), the ME plant's onsets withi
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from harness import reference
+from harness.cosim.instances.integrators import IntegratorOptions
 from harness.cosim.master import Master
 from harness.cosim.system import MODEL_EXCHANGE
 from harness.scenario import CONTROLLER_FMU, CONTROLLER_FMU3, PLANT_FMU, PLANT_FMU3, approach_and_touch_system
@@ -23,11 +26,12 @@ FORMS = {  # name: (plant FMU, its interface, controller FMU, its interface)
 FD = 5.0
 
 
-def run_form(name: str, strategy: int = 4, start_values: dict | None = None, stop: float = 1.0, step: float = 1e-2):
+def run_form(name: str, strategy: int = 4, start_values: dict | None = None, stop: float = 1.0, step: float = 1e-2,
+             integrator: IntegratorOptions | None = None):
     plant, plant_interface, controller, controller_interface = FORMS[name]
     system = approach_and_touch_system(strategy, start_values, plant, controller, plant_interface,
                                        controller_interface)
-    return Master(system, step=step, tolerance=1e-10).simulate(0.0, stop)
+    return Master(system, step=step, tolerance=1e-10, integrator=integrator).simulate(0.0, stop)
 
 
 def instants_where_changes(values, column: str) -> list[float]:
@@ -58,10 +62,52 @@ def test_the_model_exchange_plant_is_integrated_by_the_master_and_the_cs_one_is_
     assert cs.derivative_calls == {}
 
 
-def test_fig2_elastic_onsets_of_the_model_exchange_plant_match_the_reference():
-    """c = 0: the bumper bounces elastically, several contact onsets in 3 s; the integrator locates each."""
-    trajectory = reference.simulate(reference.Plant(1.0, 100.0, 0.0, 0.2), 0.0, 0.0, 0.0, [FD], [], 3.0)
-    expected = [event.time for event in trajectory.events if "contact" in event.kind]
+@pytest.mark.parametrize("integrator", [IntegratorOptions("cvode", 1e-11), IntegratorOptions("scipy")],
+                         ids=["cvode at 1e-11", "solve_ivp"])
+def test_fig2_onsets_of_the_model_exchange_plant_match_the_reference_trace(integrator):
+    """The paper's Fig. 2 (Q = Fd from rest, delta = 0.2 m): every contact onset located by the integrator
+    within 1e-8 s of the reference's (measured: CVODE 9.7e-9 s at its default 1e-10, 6.2e-10 s at 1e-11;
+    solve_ivp's DOP853 3e-13 s)."""
+    expected = [e["time"] for e in reference.scenario_metadata("fig2")["events"] if "contact" in e["kind"]]
+    assert len(expected) >= 3
+    result = run_form("FMI 3.0 ME plant, FMI 2.0 CS controller", strategy=0, start_values={"plant.delta": 0.2},
+                      stop=3.0, integrator=integrator)
+    onsets = instants_where_changes(result.values, "plant.impacts")
+    assert len(onsets) == len(expected)
+    assert max(abs(a - b) for a, b in zip(onsets, expected)) <= 1e-8
+
+
+def elastic_onsets(m: float, k: float, Q: float, delta: float, stop: float) -> list[float]:
+    """Contact onsets of the elastic bumper (c = 0) pushed by a constant Q from rest, in closed form: a free
+    flight x1 = x1_0 + v t + Q t^2 / 2m up to the wall, then the undamped oscillator m x2'' + k x2 = -Q from
+    x2 = 0, x2' = -v until Fc = -k x2 falls back to 0, where the bumper is at 0 again and the block leaves with
+    the velocity it has (elastic: the next approach mirrors the last)."""
+    from scipy.optimize import brentq
+
+    omega = math.sqrt(k / m)
+    t, gap, v, onsets = 0.0, delta, 0.0, []
+    while True:
+        flight = (-v + math.sqrt(v * v + 2 * Q / m * gap)) / (Q / m)  # gap - v t - Q t^2 / 2m = 0
+        t += flight
+        if t >= stop:
+            return onsets
+        onsets.append(t)
+        v0 = v + Q / m * flight
+
+        def force(tau, v0=v0):
+            return Q * (1 - math.cos(omega * tau)) + k * v0 / omega * math.sin(omega * tau)
+
+        half = math.pi / omega
+        tau = brentq(force, 1e-9 * half, 2 * half - 1e-12, xtol=1e-15, rtol=8.9e-16)
+        t += tau
+        x2_dot = -(Q / k) * omega * math.sin(omega * tau) - v0 * math.cos(omega * tau)  # x1' = -x2' in contact
+        v, gap = -x2_dot, 0.0
+
+
+def test_elastic_onsets_of_the_model_exchange_plant_match_the_closed_form():
+    """c = 0 (Fig. 2 with an elastic bumper): the bumper bounces off the wall and is pushed back, again and again;
+    every onset located by the integrator within 1e-8 s of the closed form."""
+    expected = elastic_onsets(1.0, 100.0, FD, 0.2, 3.0)
     assert len(expected) >= 3
     result = run_form("FMI 3.0 ME plant, FMI 2.0 CS controller", strategy=0,
                       start_values={"plant.delta": 0.2, "plant.c": 0.0, "controller.c": 0.0}, stop=3.0)

@@ -61,7 +61,7 @@ from harness.cosim.system import CO_SIMULATION, MODEL_EXCHANGE
 RACY_SECONDS = 2.0
 MAX_IDLE_PER_NAME = 4  # more idle instances of one FMU and name than this are freed when given back
 MAX_PATHS = 256  # file paths remembered before those that no longer exist are forgotten
-RUNTIME_MODULES = frozenset({"pythonfmu"})  # shipped in every PythonFMU FMU; the host's own copy is used
+RUNTIME_MODULES = frozenset({"pythonfmu", "pythonfmu3"})  # shipped in every PythonFMU(3) FMU; the host's copy is used
 FOLDER_PREFIX = "harness-fmus-"
 OWNER_FILE = "owner"
 

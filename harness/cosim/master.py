@@ -37,6 +37,7 @@ import warnings
 
 import numpy as np
 import pythonfmu  # noqa: F401 - see below
+import pythonfmu3  # noqa: F401 - the same for the FMI 3.0 FMUs of pythonfmu3
 from fmpy.fmi1 import FMICallException
 
 from harness.cosim import events, fmu_cache
@@ -75,9 +76,9 @@ from harness.cosim.variables import (  # noqa: F401 - re-exported
 from harness.cosim.variables import size as variable_size
 from harness.cosim.watchdog import HANG_GRACE_SECONDS, Watchdog, _Interrupted  # noqa: F401 - re-exported
 
-# Every PythonFMU FMU ships a copy of pythonfmu in its resources/ and imports it by that name when it is
-# instantiated. Importing the installed package first makes every FMU in this process use it, and keeps
-# build_fmu.py from picking up a copy without binaries (it would then build FMUs that cannot run).
+# Every PythonFMU FMU ships a copy of pythonfmu in its resources/ (pythonfmu3: pythonfmu3) and imports it by that
+# name when it is instantiated. Importing the installed package first makes every FMU in this process use it,
+# and keeps build_fmu.py from picking up a copy without binaries (it would then build FMUs that cannot run).
 
 MAX_EVENTS_AT_ONE_INSTANT = 20
 MAX_STEPS = 10_000_000  # communication steps a run may take, by default (Master(max_steps=...), --max-steps)
