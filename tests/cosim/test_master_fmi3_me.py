@@ -287,3 +287,11 @@ def test_model_exchange_options_that_cannot_apply_are_usage_errors(c_fmus, tmp_p
     done = run_cli("--fmu", f"clock={c_fmus['Ramp']}", *args, "--no-plot", cwd=tmp_path)
     assert done.returncode == 2 and needle in done.stderr, done.stderr
     assert not (tmp_path / "results").exists()
+
+
+def test_time_events_of_a_model_exchange_fmu_fire_in_fixed_step_mode_too(c_fmus3):
+    """Without event location the master does not cut its steps at announced times; the ME instance still stops
+    at its own time event (and every instance with it), so no time event is lost."""
+    result = Master(System([Instance("ticker", c_fmus3["Ticker3"])]), step=0.1, fixed_step=True).simulate(0.0, 1.0)
+    assert [e.time for e in result.statistics.events if e.kind == "time"] == pytest.approx([0.25, 0.5, 0.75, 1.0])
+    assert result.values["ticker.ticks"][-1] == 4

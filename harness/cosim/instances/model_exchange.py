@@ -109,7 +109,9 @@ class ModelExchangeInstance:
 
     def _do_step(self, t: float, h: float) -> float | None:
         self.do_step_calls += 1
-        end = t + h
+        requested = t + h
+        # A time event inside the step ends it (where the master does not cut its steps there itself: fixed step)
+        end = self.next_event_time if self.next_event_time < requested - _slack(requested) else requested
         roots: list[int] = []
         if self.nx or self.nz:
             if self._integrator is None:
@@ -139,7 +141,7 @@ class ModelExchangeInstance:
         if not self._pending and self.nz:
             self._get_indicators(self._z)
             self._domains = tuple(value > 0 for value in self._z[:self.nz])
-        return reached if roots and end - reached > _slack(end) else None
+        return reached if requested - reached > _slack(requested) else None
 
     def handle_event(self) -> None:
         self._event_iteration()
