@@ -465,6 +465,65 @@ def test_the_cli_ends_a_run_that_hangs_in_native_code_and_keeps_the_rows(tmp_pat
     assert list(scratch.iterdir()) == []  # the extracted FMUs are gone
 
 
+def test_a_terminate_looping_in_python_is_interrupted_and_the_complete_result_kept(hanging_plant, monkeypatch):
+    """Every step taken, then fmi2Terminate never returns: the timeout interrupts it, and the result (complete)
+    is kept with the error."""
+    monkeypatch.setattr(watchdog_module, "HANG_GRACE_SECONDS", 0.3)
+    error = error_of_a_run_in_a_thread(Master(hanging_system(hanging_plant, hang_mode=3), step=0.01, timeout=2.0),
+                                       0.5)
+    assert "timeout of 2.0 s exceeded while instance 'plant' was in fmiTerminate" in str(error)
+    assert error.result.complete and error.result.values["time"][-1] == pytest.approx(0.5)
+
+
+def test_a_parameter_read_after_initialization_that_hangs_is_interrupted_and_named(hanging_plant, monkeypatch):
+    monkeypatch.setattr(watchdog_module, "HANG_GRACE_SECONDS", 0.3)
+    error = error_of_a_run_in_a_thread(Master(hanging_system(hanging_plant, hang_mode=5), step=0.01, timeout=2.0),
+                                       0.5)
+    assert "instance 'plant' was in reading its parameters after initialization" in str(error)
+
+
+def error_of_a_run_in_a_thread(master, stop: float) -> MasterError:
+    """The MasterError of ``master.simulate(0, stop)``, run in a thread of its own so that a test fails instead of
+    hanging when nothing interrupts the FMU."""
+    outcome = []
+
+    def run():
+        try:
+            master.simulate(0.0, stop)
+        except MasterError as error:
+            outcome.append(error)
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    worker.join(timeout=15.0)
+    assert not worker.is_alive(), "the hanging call was not interrupted"
+    assert len(outcome) == 1, "the run did not fail"
+    return outcome[0]
+
+
+@pytest.mark.parametrize("stop", ["timeout", "SIGTERM"])
+def test_the_cli_keeps_a_finished_run_whose_terminate_hangs_in_native_code(tmp_path, hanging_plant, stop):
+    """fmi2Terminate blocks in one call that Python cannot interrupt: the run had finished, so its CSV is
+    written as a complete result, and the process ends with the error."""
+    out = tmp_path / "r.csv"
+    args = ["--plant-fmu", hanging_plant, "--strategy", "2", "--start-values", "plant.hang_mode", "4",
+            "--stop-time", "0.3", "--output", out, "--no-plot"]
+    if stop == "timeout":
+        done = run_cli(*args, "--timeout", "3", cwd=tmp_path)
+        assert done.returncode == 1 and "was in fmiTerminate" in done.stderr, done.stderr
+    else:
+        process = subprocess.Popen([sys.executable, "-m", "harness", "simulate", *map(str, args)], cwd=tmp_path,
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                   env={**os.environ, "PYTHONPATH": str(ROOT)})
+        time.sleep(4.0)  # long enough to have taken the 30 steps and be in fmi2Terminate
+        process.send_signal(signal.SIGTERM)
+        _, stderr = process.communicate(timeout=30)
+        assert process.returncode == 143 and "fmiTerminate" in stderr, stderr
+    written = np.genfromtxt(out, delimiter=",", names=True)
+    assert written["time"][-1] == pytest.approx(0.3)
+    assert not (tmp_path / "r.incomplete.csv").exists()
+
+
 # --- 7. signals -----------------------------------------------------------------------------------------
 
 

@@ -32,6 +32,7 @@ no location, like the masters this one is compared with.
 from __future__ import annotations
 
 import math
+import sys
 import time
 import warnings
 
@@ -329,7 +330,10 @@ class Master(Watchdog):
                     if _split(binding.target)[0] == name:
                         source, variable = self._ref(binding.source, "output")
                         target, target_variable = self._ref(binding.target, "input")
-                        target.set(target_variable, source.get(variable))
+                        value = self._call(source, f"reading {binding.source} for the binding to {binding.target}",
+                                           lambda s, variable=variable: s.get(variable))
+                        self._call(target, f"setting {binding.target} from {binding.source}",
+                                   lambda s, name=target_variable, value=value: s.set(name, value))
             self._call(self.slaves[name], "exit initialization mode", lambda s: s.exit_initialization())
 
     # --- the loop -------------------------------------------------------------------------------------
@@ -342,15 +346,17 @@ class Master(Watchdog):
         self.parameters = {}
         self._ended_by = None
         self._activity = None
+        self._loop_done = False  # every step taken: the result is complete whatever happens when closing
         self._begin_watch()
         try:
             try:
                 return self._simulate(start_time, stop_time)
             finally:
                 self._end_watch()
-        except _Interrupted:  # delivered outside an FMU call
+        except _Interrupted:  # delivered outside an FMU call, or one interrupted while the instances were closed
             message = self._stop_message or "interrupted"
-            raise MasterError(message, self._result(complete=False, error=message), self._stop_reason) from None
+            raise MasterError(message, self._result(complete=self._loop_done, error=message),
+                              self._stop_reason) from None
 
     def _simulate(self, start_time: float, stop_time: float) -> SimulationResult:
         try:
@@ -369,6 +375,7 @@ class Master(Watchdog):
             except _Terminated as ended:  # a complete result that ends where the FMU ended it
                 self._end_where_terminated(ended)
             self.stats.loop_seconds = time.perf_counter() - started
+            self._loop_done = True
         except StartValueError:
             raise
         except MasterError as error:
@@ -383,8 +390,29 @@ class Master(Watchdog):
                 if self.profile:
                     self.stats.fmu_seconds[slave.name] = slave.fmu_seconds
                     self.stats.fmu_calls[slave.name] = slave.fmu_calls
-                slave.close()
+            self._close_all()
         return self._result(complete=True)
+
+    def _close_all(self) -> None:
+        """fmiTerminate every instance, watched like any FMU call: one that hangs is interrupted by a timeout or a
+        stop (then dropped: no FMI call after it), the others are still closed, and the interruption is raised
+        once all are (the result of a run that took every step stays complete)."""
+        interrupted = None
+        for slave in self.slaves.values():
+            self._enter((slave.name, "fmiTerminate"))
+            try:
+                slave.close()
+            except _Interrupted as error:
+                interrupted = error
+                slave.drop()
+            finally:
+                self._activity = None
+        if interrupted is not None:
+            raise interrupted
+        if self._stop_reason is not None and self._loop_done and sys.exc_info()[0] is None:
+            # a call that PythonFMU ended with an error of its own when it was interrupted: still said
+            message = self._stop_message or f"stopped by {self._stop_reason}"
+            raise MasterError(message, self._result(complete=True, error=message), self._stop_reason)
 
     def _end_where_terminated(self, ended: _Terminated) -> None:
         """The last row where the FMU ended the simulation (its last successful time, with the values read
@@ -824,13 +852,15 @@ class Master(Watchdog):
                                 getattr(self, "_ended_by", None))
 
     def _parameter_values(self) -> dict[str, float]:
+        """Every scalar parameter and calculated parameter after initialization (watched: an FMU may hang here)."""
         values = {}
         for slave in self.slaves.values():
-            for v in slave.variables.values():
-                if (v.causality in ("parameter", "calculatedParameter") and family(v.type) in ("real", "integer",
-                                                                                                  "boolean")
-                        and not v.dimensions):
-                    values[f"{slave.name}.{v.name}"] = slave.get(v.name)
+            names = [v.name for v in slave.variables.values()
+                     if v.causality in ("parameter", "calculatedParameter")
+                     and family(v.type) in ("real", "integer", "boolean") and not v.dimensions]
+            read = self._call(slave, "reading its parameters after initialization",
+                              lambda s, names=names: {name: s.get(name) for name in names})
+            values.update({f"{slave.name}.{name}": value for name, value in read.items()})
         return values
 
 

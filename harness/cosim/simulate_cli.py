@@ -254,6 +254,18 @@ def _write_partial(args, result, plan: _Plan) -> str:
             "(incomplete)")
 
 
+def _write_kept(args, result, plan: _Plan) -> str:
+    """What a run that failed or was stopped recorded: the CSV itself where every step was taken (an FMU that
+    failed or hung while it was closed), else <output>.incomplete.csv; the line telling the user."""
+    if result is not None and result.complete and len(result.values):
+        try:
+            _write_result(args.output, result.values, plan)
+        except OSError as error:
+            return f"the complete results could not be written to {args.output}: {error}"
+        return f"every step was taken: the results are in {args.output}"
+    return _write_partial(args, result, plan)
+
+
 def run_simulate_cli(args, parser) -> int:
     if not args.stop_time > args.start_time:
         parser.error(f"--stop-time {args.stop_time!r} must be after --start-time {args.start_time!r}")
@@ -352,11 +364,12 @@ def _run(args, parser, signals, folders) -> int:
         parser.error(str(error))
 
     def hang(error: MasterError) -> None:
-        """An FMU call that never returns: write what was recorded, clean up and end the process."""
+        """An FMU call that never returns: write what was recorded (all of it, where the run had finished and an
+        FMU hangs while it is closed), clean up and end the process."""
         code = signals.exit_code if signals is not None and signals.received is not None else 1
         print(f"error: {error}", file=sys.stderr)
         try:
-            print(_write_partial(args, error.result, plan), file=sys.stderr)
+            print(_write_kept(args, error.result, plan), file=sys.stderr)
         finally:
             master.remove_extracted()
             for folder in folders:
@@ -380,7 +393,7 @@ def _run(args, parser, signals, folders) -> int:
         except MasterError as error:
             if args.fmi_logging and error.result is not None:  # the error names the messages worse than OK
                 _print_log(args, error.result.messages)
-            told = _write_partial(args, error.result, plan)
+            told = _write_kept(args, error.result, plan)
             if args.stats_json:
                 write_stats_json(args.stats_json, error.result, master, args.start_time, args.stop_time,
                                  error=str(error))

@@ -86,7 +86,8 @@ class Watchdog:
                 return
             message = (f"{self._stop_message}; it could not be interrupted and had still not returned "
                        f"{2 * HANG_GRACE_SECONDS:g} s after the stop")
-            error = MasterError(message, self._result(complete=False, error=message), self._stop_reason)
+            error = MasterError(message, self._result(complete=getattr(self, "_loop_done", False), error=message),
+                                self._stop_reason)
         if self.on_hang is not None:
             self.on_hang(error)
 

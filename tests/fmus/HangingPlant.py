@@ -2,7 +2,9 @@
 
 hang_mode 0: no hang; 1: from hang_time on doStep loops in Python forever (short sleeps: an exception
 raised asynchronously in the thread ends it); 2: from hang_time on doStep sleeps for an hour in one call
-(Python cannot interrupt it).  step_sleep: seconds every doStep sleeps.  If the environment variable
+(Python cannot interrupt it); 3: fmi2Terminate loops in Python forever; 4: fmi2Terminate sleeps for an hour;
+5: reading the calculated parameter ``settled`` after initialization loops in Python forever.  step_sleep:
+seconds every doStep sleeps.  If the environment variable
 HANGING_PLANT_MARKER names a file, the first doStep creates it (so that a test knows the run has begun).
 """
 
@@ -28,6 +30,10 @@ class HangingPlant(Fmi2Slave):
         self.register_variable(Integer("hang_mode", causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed))
         self.register_variable(Real("Q", causality=Fmi2Causality.input, variability=Fmi2Variability.continuous))
+        self.initialized = False
+        self.register_variable(Real("settled", causality=Fmi2Causality.calculatedParameter,
+                                    variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated,
+                                    getter=self._settled))
         outputs = {"x1": lambda: self.x1_start + self.v_start * self.time, "x2": lambda: 0.0,
                    "v": lambda: self.v_start, "Fc": lambda: 0.0, "gap": lambda: 1.0}
         for name, getter in outputs.items():
@@ -36,6 +42,21 @@ class HangingPlant(Fmi2Slave):
                                        variability=Fmi2Variability.discrete, getter=lambda: False))
         self.register_variable(Integer("impacts", causality=Fmi2Causality.output, initial=Fmi2Initial.exact,
                                        variability=Fmi2Variability.discrete, getter=lambda: 0))
+
+    def _settled(self):
+        while self.hang_mode == 5 and self.initialized:
+            time.sleep(0.01)
+        return 1.0
+
+    def exit_initialization_mode(self):
+        self.initialized = True
+
+    def terminate(self):
+        if self.hang_mode == 3:
+            while True:
+                time.sleep(0.01)
+        if self.hang_mode == 4:
+            time.sleep(3600.0)
 
     def do_step(self, current_time, step_size):
         marker = os.environ.get("HANGING_PLANT_MARKER")

@@ -189,6 +189,11 @@ class FmuInstance:
             pass
         fmu_cache.give_back(self._instance)
 
+    def drop(self) -> None:
+        """Give up on the instance without another FMI call (it hangs, or failed fatally)."""
+        self.failed_fatally = True
+        fmu_cache.discard(self._instance)
+
     def _timed(self, call):
         def timed(*args, **kwargs):
             self.fmu_calls += 1
