@@ -126,7 +126,7 @@ class Master(Watchdog):
 
     def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False,
                  profile: bool = False, timeout: float | None = None, max_steps: int = MAX_STEPS,
-                 on_hang=None, integrator: IntegratorOptions | None = None):
+                 on_hang=None, integrator: IntegratorOptions | None = None, allow_nan: bool = False):
         if not (math.isfinite(step) and step > 0):
             raise ValueError(f"step = {step!r}; allowed: a finite communication step > 0 s")
         if not (math.isfinite(tolerance) and tolerance > 0):
@@ -147,6 +147,7 @@ class Master(Watchdog):
         self.max_steps = max_steps
         self.on_hang = on_hang
         self.integrator = integrator if integrator is not None else IntegratorOptions()
+        self.allow_nan = allow_nan  # False: an output that is NaN stops the run, naming it
         self.slaves: dict[str, FmuInstance] = {}
         self.rows: list[tuple] = []
         self._init_watch()
@@ -242,6 +243,10 @@ class Master(Watchdog):
         self._other_reads = [(slave, slave.read_others) for slave in self._slave_list if slave.read_others]
         self._row_parts = [(slave.name, slave.values, len(slave.outputs), slave.array_outputs, slave.row_values)
                            for slave in self._slave_list]
+        columns = [f"{slave.name}.{column}" for slave in self._slave_list for column, _ in slave.columns()]
+        kinds = [variable.type for slave in self._slave_list for _, variable in slave.columns()]
+        self._real_columns = [] if self.allow_nan else [
+            (position + 1, name) for position, (name, kind) in enumerate(zip(columns, kinds)) if family(kind) == "real"]
         self.roll_back = not self.fixed_step and bool(self.indicators)
         if self.roll_back:
             blind = [s.name for s in self.slaves.values() if not s.can_roll_back]
@@ -347,6 +352,7 @@ class Master(Watchdog):
         self._ended_by = None
         self._activity = None
         self._loop_done = False  # every step taken: the result is complete whatever happens when closing
+        self._reached = start_time  # the end of the step being taken (for messages)
         self._begin_watch()
         try:
             try:
@@ -691,6 +697,7 @@ class Master(Watchdog):
         there: one stepped before it that went further is set back and stepped again, from ``saved``)."""
         size = h
         done = []
+        self._reached = t + h
         for slave in self._step_order:
             self._activity = (slave.name, "doStep", t, size)
             self._seq += 1
@@ -713,6 +720,7 @@ class Master(Watchdog):
                 self._end_others(t, slave, done, ended.time, ended.how)
             if reached is not None and reached - t < size:
                 size = reached - t
+                self._reached = reached
                 if done:
                     self._step_again(done, t, size, saved, slave)
             done.append(slave)
@@ -794,6 +802,9 @@ class Master(Watchdog):
     def _first_crossing(self, before: list, after: list):
         for (name, _, _, _, direction, is_real), old, new in zip(self._indicator_reads, before, after):
             if old != new:
+                if new != new and not self.allow_nan:  # NaN: no sign, no crossing to locate
+                    raise MasterError(f"event indicator {name} is NaN at t = {self._reached!r} s (allowed: a number, "
+                                      "or allow_nan=True, on the command line --allow-nan)")
                 crossed = events.crossed(old, new, direction, is_real)
                 if crossed:
                     return name, crossed
@@ -840,6 +851,10 @@ class Master(Watchdog):
             else:
                 row.extend(values[:count])
         self.rows.append(tuple(row))
+        for position, name in self._real_columns:
+            if row[position] != row[position]:
+                raise MasterError(f"{name} is NaN at t = {t!r} s (the row is kept; allowed: a number, or "
+                                  "allow_nan=True, on the command line --allow-nan)")
 
     def _result(self, complete: bool, error: str | None = None) -> SimulationResult:
         dtypes = [("time", np.float64)]

@@ -116,6 +116,8 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--tolerance", type=positive_float, default=1e-10,
                         help="event-time tolerance, smaller than the step (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
+    parser.add_argument("--allow-nan", action="store_true",
+                        help="go on when an output is NaN (default: the run stops there, naming the output and time)")
     parser.add_argument("--model-exchange", action="append", default=[], metavar="NAME",
                         help="run instance NAME through its FMU's Model Exchange interface, integrated by the master "
                              "(repeatable; default: Co-Simulation where the FMU has it, else Model Exchange)")
@@ -358,7 +360,8 @@ def _run(args, parser, signals, folders) -> int:
         system = plan.system
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
                         timeout=args.timeout, max_steps=args.max_steps,
-                        integrator=IntegratorOptions(args.integrator, args.relative_tolerance))
+                        integrator=IntegratorOptions(args.integrator, args.relative_tolerance),
+                        allow_nan=args.allow_nan)
         master.check_run(args.start_time, args.stop_time)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))

@@ -204,3 +204,17 @@ def test_an_fmi_error_while_reading_outputs_stops_with_the_fmus_message_and_the_
                                           r"outputs\).*no Real variable with value reference 7") as failure:
         Master(System([Instance("ramp", broken)]), step=0.1).simulate(0.0, 1.0)
     assert failure.value.result is not None and failure.value.result.complete is False
+
+
+def test_an_output_that_turns_nan_stops_the_run_naming_it_and_the_time(c_fmus):
+    """NaN has no sign: as an indicator it looked like a crossing and was "located"; as an output it was written
+    and the run succeeded.  Now the run stops there with the rows so far (the NaN row last), unless allowed."""
+    system = System([Instance("probe", c_fmus["NanAt"])])
+    with pytest.raises(MasterError, match=r"probe.y is NaN at t = 0.4 s") as caught:
+        Master(system, step=0.1).simulate(0.0, 1.0)
+    assert np.isnan(caught.value.result.values["probe.y"][-1]) and len(caught.value.result.values) == 5
+    watched = System(system.instances, indicators=[EventIndicator("probe.y", level=0.2)])
+    with pytest.raises(MasterError, match=r"event indicator probe.y is NaN at t = 0.4 s"):
+        Master(watched, step=0.1).simulate(0.0, 1.0)
+    allowed = Master(watched, step=0.1, allow_nan=True).simulate(0.0, 1.0)
+    assert allowed.complete and np.isnan(allowed.values["probe.y"][-1])
