@@ -42,6 +42,7 @@ import atexit
 import ctypes
 import hashlib
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -59,7 +60,8 @@ from harness.cosim.fmi_log import FmiLog, LogRelay
 from harness.cosim.system import CO_SIMULATION, MODEL_EXCHANGE
 
 RACY_SECONDS = 2.0
-MAX_IDLE_PER_NAME = 4  # more idle instances of one FMU and name than this are freed when given back
+MAX_IDLE_PER_FMU = 8  # idle instances of one FMU content (all names together); beyond, the oldest is freed
+MODEL_IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")  # a C name: a plain file name, no folder, no path
 MAX_PATHS = 256  # file paths remembered before those that no longer exist are forgotten
 RUNTIME_MODULES = frozenset({"pythonfmu", "pythonfmu3"})  # shipped in every PythonFMU(3) FMU; the host's copy is used
 FOLDER_PREFIX = "harness-fmus-"
@@ -89,6 +91,9 @@ class LoadedFmu:
     feedthrough_inputs: frozenset
     modules: frozenset  # Python modules the FMU ships in resources/
     idle: dict = field(default_factory=dict)  # (interface, instance name) -> [PooledInstance]
+    idle_order: list = field(default_factory=list)  # the idle instances, oldest first
+    # interface -> whether fmiXReset gives an instance that initializes like a fresh one (None: not checked yet)
+    reset_reproduces: dict = field(default_factory=dict)
 
     @property
     def fmi_version(self) -> str:
@@ -130,6 +135,7 @@ class Counters:
     resets: int = 0
     frees: int = 0
     discarded: int = 0  # instances dropped without an FMI call (after fmi2Fatal)
+    reset_checks: int = 0  # FMU contents whose reset was compared with a fresh instance (once each)
 
 
 class _Registry:
@@ -191,6 +197,9 @@ class _Registry:
             raise FmuLoadError(f"{str(given)!r} has neither a Co-Simulation nor a Model Exchange interface")
         if not (description.fmiVersion.startswith("2.") or description.fmiVersion.startswith("3.")):
             raise FmuLoadError(f"{str(given)!r} is an FMI {description.fmiVersion} FMU; allowed: FMI 2.0 and 3.0")
+        for element in (description.coSimulation, description.modelExchange):
+            if element is not None:
+                _check_library(given, folder, description.fmiVersion, element.modelIdentifier)
         self.counters.loads += 1
         return LoadedFmu(
             path=resolved,
@@ -228,17 +237,25 @@ class _Registry:
 
     # --- instances ------------------------------------------------------------------------------------
 
-    def acquire(self, fmu: LoadedFmu, name: str, log: FmiLog, interface: str = CO_SIMULATION) -> PooledInstance:
+    def acquire(self, fmu: LoadedFmu, name: str, log: FmiLog, interface: str = CO_SIMULATION,
+                reuse: bool = True) -> PooledInstance:
         """An instance of ``interface`` in the state "instantiated" (fresh, or an idle one reset), logging into
-        ``log``."""
+        ``log``.  ``reuse=False``: always a fresh one.  The first time an FMU content would be reused, its reset is
+        checked once against a fresh instance (``_check_reset``); an FMU whose reset does not reproduce a fresh
+        instance's initial outputs is never reused."""
         if interface not in fmu.interfaces:
             raise FmuLoadError(f"{str(fmu.path)!r} has no {interface} interface (it has: {', '.join(fmu.interfaces)})")
         while True:
             with self.lock:
-                waiting = fmu.idle.get((interface, name))
+                waiting = fmu.idle.get((interface, name)) if reuse else None
                 instance = waiting.pop() if waiting else None
+                if instance is not None:
+                    fmu.idle_order.remove(instance)
             if instance is None:
                 return self._instantiate(fmu, name, log, interface)
+            if fmu.reset_reproduces.get(interface) is False:
+                self._drop(instance)
+                continue
             instance.relay.target = log
             try:
                 instance.slave.reset()
@@ -250,21 +267,36 @@ class _Registry:
                     else:
                         self._free(instance)
                 continue
+            if fmu.reset_reproduces.get(interface) is None:
+                instance.relay.target = None
+                verdict = self._check_reset(fmu, instance, interface)
+                if verdict is not None:
+                    fmu.reset_reproduces[interface] = verdict
+                if not verdict or instance.relay.fatal:
+                    self._drop(instance)
+                    continue
+                instance.relay.target = log
             instance.uses += 1
             with self.lock:
                 self.counters.resets += 1
             return instance
 
-    def _instantiate(self, fmu: LoadedFmu, name: str, log: FmiLog, interface: str) -> PooledInstance:
+    def _instantiate(self, fmu: LoadedFmu, name: str, log: FmiLog | None, interface: str,
+                     counted: bool = True) -> PooledInstance:
         relay = LogRelay(log, instance_name=name)
         kinds = {("2.0", CO_SIMULATION): FMU2Slave, ("2.0", MODEL_EXCHANGE): FMU2Model,
                  ("3.0", CO_SIMULATION): FMU3Slave, ("3.0", MODEL_EXCHANGE): FMU3Model}
         with self.lock:
             _drop_foreign_modules(fmu)
             token = fmu.description.guid if fmu.fmi_version == "2.0" else fmu.description.instantiationToken
-            slave = kinds[fmu.fmi_version, interface](guid=token, unzipDirectory=str(fmu.folder),
-                                                      modelIdentifier=fmu.model_identifier(interface),
-                                                      instanceName=name)
+            working_folder = os.getcwd()
+            try:  # FMPy changes into the binaries folder to load the library, and stays there if that fails
+                slave = kinds[fmu.fmi_version, interface](guid=token, unzipDirectory=str(fmu.folder),
+                                                          modelIdentifier=fmu.model_identifier(interface),
+                                                          instanceName=name)
+            finally:
+                if os.getcwd() != working_folder:
+                    os.chdir(working_folder)
             try:
                 if fmu.fmi_version == "2.0":
                     slave.instantiate(loggingOn=True, callbacks=relay.callbacks)
@@ -278,21 +310,69 @@ class _Registry:
                 _drop_repeated_path(str(fmu.folder / "resources"))
                 if fmu.fmi_version == "2.0":
                     compensate_pythonfmu_dict_release(fmu.folder / "resources")
-            self.counters.instantiations += 1
+            if counted:
+                self.counters.instantiations += 1
         return PooledInstance(fmu, name, slave, relay, uses=1, interface=interface)
 
-    def give_back(self, instance: PooledInstance) -> None:
-        """Return an instance that is terminated (or failed with an error other than fatal)."""
+    def give_back(self, instance: PooledInstance, reuse: bool = True) -> None:
+        """Return an instance that is terminated (or failed with an error other than fatal); ``reuse=False``, or
+        an FMU whose reset is known not to reproduce a fresh instance: it is freed, not kept."""
         instance.relay.target = None
         if instance.relay.fatal:  # whatever the caller saw: PythonFMU has released the slave's objects
             self.discard(instance)
             return
+        fmu = instance.fmu
         with self.lock:
-            waiting = instance.fmu.idle.setdefault((instance.interface, instance.name), [])
-            if len(waiting) < MAX_IDLE_PER_NAME and self._still_current(instance.fmu):
-                waiting.append(instance)
+            if not reuse or fmu.reset_reproduces.get(instance.interface) is False or not self._still_current(fmu):
+                self._free(instance)
+                return
+            fmu.idle.setdefault((instance.interface, instance.name), []).append(instance)
+            fmu.idle_order.append(instance)
+            while len(fmu.idle_order) > MAX_IDLE_PER_FMU:  # bounded per FMU, whatever the instance names
+                oldest = fmu.idle_order.pop(0)
+                fmu.idle[(oldest.interface, oldest.name)].remove(oldest)
+                self._free(oldest)
+
+    def _drop(self, instance: PooledInstance) -> None:
+        """Free an instance taken from the pool (or discard it, after fmiXFatal)."""
+        instance.relay.target = None
+        with self.lock:
+            if instance.relay.fatal:
+                self.counters.discarded += 1
             else:
                 self._free(instance)
+
+    def _check_reset(self, fmu: LoadedFmu, idle: PooledInstance, interface: str) -> bool | None:
+        """Whether ``idle``, just reset, initializes to the outputs a fresh instance of ``fmu`` initializes to (the
+        FMU's own start values, time 0).  Both are reset again afterwards; the fresh one joins the pool.  An FMU
+        that cannot be initialized with its own start values cannot be checked: it passes.  None: undecided (the
+        reset instance could not be initialized, the fresh one could: this instance is not used)."""
+        with self.lock:
+            self.counters.reset_checks += 1
+        fresh = self._instantiate(fmu, idle.name, None, interface, counted=False)
+        usable = {id(idle): True, id(fresh): True}
+        try:
+            reused = _initial_outputs(idle)
+            new = _initial_outputs(fresh)
+        finally:
+            for instance in (idle, fresh):
+                if instance.relay.fatal:
+                    usable[id(instance)] = False
+                    continue
+                try:
+                    instance.slave.terminate()
+                    instance.slave.reset()
+                except Exception:  # noqa: BLE001 - then it cannot be reused
+                    usable[id(instance)] = False
+            if usable[id(fresh)]:
+                self.give_back(fresh)
+            else:
+                self._drop(fresh)
+        if not usable[id(idle)]:
+            idle.relay.fatal = True  # (acquire drops it; no FMI call is made on it again)
+        if new is None:
+            return True
+        return None if reused is None else reused == new
 
     def discard(self, instance: PooledInstance) -> None:
         """Drop an instance on which no FMI call is allowed any more (after fmi2Fatal)."""
@@ -397,6 +477,21 @@ def _remove_folders_of_ended_processes(temporary: Path) -> None:
             shutil.rmtree(folder, ignore_errors=True)
 
 
+def _check_library(given: Path, folder: Path, fmi_version: str, identifier) -> None:
+    """The model identifier is a plain name, and names a library inside the FMU's own binaries folder (FMPy would
+    join an absolute or ``../`` identifier onto that folder and load whatever it points to)."""
+    if not isinstance(identifier, str) or not MODEL_IDENTIFIER.match(identifier):
+        raise FmuLoadError(f"{str(given)!r}: modelIdentifier {identifier!r} is not a plain name; allowed: letters, "
+                           "digits and _ (a C name), not starting with a digit")
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
+
+    binaries = folder / "binaries" / (platform if fmi_version.startswith("2") else platform_tuple)
+    library = binaries / f"{identifier}{sharedLibraryExtension}"
+    if not library.is_file() or library.is_symlink():
+        raise FmuLoadError(f"{str(given)!r} has no binary for this platform: {library.relative_to(folder)} is not in "
+                           "the FMU")
+
+
 def _racy(info: os.stat_result, checked_at: float) -> bool:
     return info.st_mtime_ns / 1e9 >= checked_at - RACY_SECONDS
 
@@ -427,7 +522,10 @@ def _shipped_modules(resources: Path) -> frozenset:
 
 
 def _drop_foreign_modules(fmu: LoadedFmu) -> None:
-    """Forget modules of the names ``fmu`` ships that were imported from elsewhere (other FMU content)."""
+    """Forget modules of the names ``fmu`` ships that were imported from elsewhere (other FMU content, a build
+    folder), so that it runs its own code.  The host's own modules stay whatever an FMU ships under their names
+    (a data file ``numpy.py`` in its resources/ had dropped numpy, which cannot be imported twice): those of the
+    Python installation and its environment, built-in ones, and compiled extensions anywhere."""
     if not fmu.modules:
         return
     own = str(fmu.folder / "resources") + os.sep
@@ -435,8 +533,44 @@ def _drop_foreign_modules(fmu: LoadedFmu) -> None:
         top = name.partition(".")[0]
         if top in fmu.modules:
             origin = getattr(sys.modules[name], "__file__", None) or ""
-            if not origin.startswith(own):
+            if origin and not origin.startswith(own) and not _is_host_module(origin):
                 del sys.modules[name]
+
+
+def _host_library_folders() -> tuple[str, ...]:
+    import sysconfig
+
+    folders = {sys.prefix, sys.base_prefix, sys.exec_prefix, *sysconfig.get_paths().values()}
+    return tuple(os.path.join(os.path.realpath(folder), "") for folder in folders if folder)
+
+
+def _is_host_module(origin: str) -> bool:
+    if not origin.endswith((".py", ".pyc")):  # an extension module, or a package of them
+        return True
+    return os.path.realpath(origin).startswith(_host_library_folders())
+
+
+def _initial_outputs(instance: PooledInstance) -> tuple | None:
+    """The scalar outputs of ``instance`` (instantiated) after an initialization with the FMU's own start values
+    at time 0 (None where that fails: an FMU that needs values set)."""
+    slave, fmu = instance.slave, instance.fmu
+    outputs = [v for v in fmu.outputs if not v.dimensions and v.type not in ("Binary", "Clock")]
+    try:
+        if fmu.fmi_version == "2.0":
+            slave.setupExperiment(startTime=0.0)
+            slave.enterInitializationMode()
+        else:
+            slave.enterInitializationMode(startTime=0.0)
+        slave.exitInitializationMode()
+        read = []
+        for v in outputs:
+            kind = {"Real": "Real", "Enumeration": "Integer"}.get(v.type, v.type)
+            if fmu.fmi_version != "2.0":
+                kind = {"Enumeration": "Int64"}.get(v.type, v.type)
+            read.append(getattr(slave, f"get{kind}")([v.valueReference])[0])
+        return tuple(read)
+    except Exception:  # noqa: BLE001 - cannot be initialized as it is
+        return None
 
 
 def compensate_pythonfmu_dict_release(resources: Path) -> None:

@@ -126,7 +126,8 @@ class Master(Watchdog):
 
     def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False,
                  profile: bool = False, timeout: float | None = None, max_steps: int = MAX_STEPS,
-                 on_hang=None, integrator: IntegratorOptions | None = None, allow_nan: bool = False):
+                 on_hang=None, integrator: IntegratorOptions | None = None, allow_nan: bool = False,
+                 reuse_instances: bool = True):
         if not (math.isfinite(step) and step > 0):
             raise ValueError(f"step = {step!r}; allowed: a finite communication step > 0 s")
         if not (math.isfinite(tolerance) and tolerance > 0):
@@ -148,6 +149,7 @@ class Master(Watchdog):
         self.on_hang = on_hang
         self.integrator = integrator if integrator is not None else IntegratorOptions()
         self.allow_nan = allow_nan  # False: an output that is NaN stops the run, naming it
+        self.reuse_instances = reuse_instances  # False: fresh instances, freed after the run (fmu_cache)
         self.slaves: dict[str, FmuInstance] = {}
         self.rows: list[tuple] = []
         self._init_watch()
@@ -188,7 +190,7 @@ class Master(Watchdog):
         options = self.integrator.as_kwargs()
         for spec in self.system.instances:
             try:
-                slave = open_instance(spec, self.log, self.profile, options)
+                slave = open_instance(spec, self.log, self.profile, options, self.reuse_instances)
             except InstanceError as error:
                 raise MasterError(str(error)) from error
             self.slaves[spec.name] = slave

@@ -116,6 +116,10 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--tolerance", type=positive_float, default=1e-10,
                         help="event-time tolerance, smaller than the step (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
+    parser.add_argument("--no-reuse", action="store_true",
+                        help="fresh FMU instances for this run, freed after it (by default an instance of an FMU "
+                             "already run in this process is reset and reused, once its reset is checked to "
+                             "reproduce a fresh instance)")
     parser.add_argument("--allow-nan", action="store_true",
                         help="go on when an output is NaN (default: the run stops there, naming the output and time)")
     parser.add_argument("--model-exchange", action="append", default=[], metavar="NAME",
@@ -361,7 +365,7 @@ def _run(args, parser, signals, folders) -> int:
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
                         timeout=args.timeout, max_steps=args.max_steps,
                         integrator=IntegratorOptions(args.integrator, args.relative_tolerance),
-                        allow_nan=args.allow_nan)
+                        allow_nan=args.allow_nan, reuse_instances=not args.no_reuse)
         master.check_run(args.start_time, args.stop_time)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))

@@ -122,8 +122,14 @@ fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
 
 fmi2Status fmi2Reset(fmi2Component c) {
     Model *m = (Model *)c;
+#ifdef RESET_KEEPS_FIRST_INTEGER /* a defective reset, for the tests of the master's reuse of instances */
+    int kept = m->v.i[0];
+#endif
     memset(&m->v, 0, sizeof m->v);
     model_start(m);
+#ifdef RESET_KEEPS_FIRST_INTEGER
+    m->v.i[0] = kept;
+#endif
     return fmi2OK;
 }
 

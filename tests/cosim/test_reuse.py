@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -206,3 +207,95 @@ def test_copies_of_one_fmu_at_new_paths_share_its_library_and_instances(tmp_path
     assert (after.loads, after.instantiations, after.resets) == (before.loads, before.instantiations,
                                                                  before.resets + 16)
     assert sum(not os.path.exists(path) for path in fmu_cache._registry.by_path) <= 3  # not all 8
+
+
+# --- issue 24: reuse made safe, libraries only from the FMU, the host's modules left alone ----------------------
+
+
+def rewritten_fmu(source: Path, target: Path, replace_in_description=(), extra_members=None,
+                  drop=lambda name: False) -> Path:
+    """A copy of ``source`` with text replaced in its modelDescription.xml, members added or left out."""
+    with zipfile.ZipFile(source) as archive:
+        members = {name: archive.read(name) for name in archive.namelist() if not drop(name)}
+    for old, new in replace_in_description:
+        members["modelDescription.xml"] = members["modelDescription.xml"].replace(old, new)
+    members.update(extra_members or {})
+    with zipfile.ZipFile(target, "w") as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return target
+
+
+def test_an_fmu_whose_reset_does_not_reproduce_a_fresh_instance_is_never_reused(c_fmus):
+    """LeakyReset's fmi2Reset keeps its count: reused, six identical runs would end at 5, 10, 15 ...  Its reset is
+    checked against a fresh instance the first time it would be reused, and from then on it runs fresh each time."""
+    system = System([Instance("leaky", c_fmus["LeakyReset"])])
+    before = fmu_cache.counters()
+    ends = [int(Master(system, step=0.2).simulate(0.0, 1.0).values["leaky.count"][-1]) for _ in range(6)]
+    after = fmu_cache.counters()
+    assert ends == [5] * 6
+    assert after.reset_checks - before.reset_checks == 1 and after.instantiations - before.instantiations == 6
+
+
+def test_a_reset_that_reproduces_a_fresh_instance_is_checked_once_and_reused(c_fmus):
+    system = System([Instance("ramp", c_fmus["Ramp"])])
+    Master(system, step=0.5).simulate(0.0, 1.0)
+    before = fmu_cache.counters()
+    for _ in range(3):
+        Master(system, step=0.5).simulate(0.0, 1.0)
+    after = fmu_cache.counters()
+    assert after.instantiations == before.instantiations and after.resets - before.resets == 3
+    assert after.reset_checks - before.reset_checks <= 1
+
+
+def test_no_reuse_gives_fresh_instances_freed_after_the_run(c_fmus):
+    system = System([Instance("gain", c_fmus["Gain"])])
+    Master(system, step=0.5).simulate(0.0, 1.0)
+    before = fmu_cache.counters()
+    for _ in range(3):
+        Master(system, step=0.5, reuse_instances=False).simulate(0.0, 1.0)
+    after = fmu_cache.counters()
+    assert (after.instantiations - before.instantiations, after.resets - before.resets) == (3, 0)
+    assert after.frees - before.frees == 3
+
+
+def test_idle_instances_are_bounded_per_fmu_not_per_instance_name(c_fmus):
+    for i in range(3 * fmu_cache.MAX_IDLE_PER_FMU):
+        Master(System([Instance(f"ramp{i}", c_fmus["Ramp"])]), step=0.5).simulate(0.0, 1.0)
+    fmu = fmu_cache.load(c_fmus["Ramp"])
+    assert len(fmu.idle_order) <= fmu_cache.MAX_IDLE_PER_FMU
+    assert sum(len(waiting) for waiting in fmu.idle.values()) == len(fmu.idle_order)
+
+
+@pytest.mark.parametrize("identifier", ["/usr/lib/x86_64-linux-gnu/libm.so", "../../../../lib/libm", "a b"])
+def test_a_model_identifier_that_is_not_a_plain_name_is_refused(c_fmus, tmp_path, identifier):
+    fmu = rewritten_fmu(c_fmus["Ramp"], tmp_path / "Evil.fmu",
+                        [(b'modelIdentifier="Ramp"', f'modelIdentifier="{identifier}"'.encode())],
+                        drop=lambda name: name.startswith("binaries/"))
+    with pytest.raises(MasterError, match="modelIdentifier .* is not a plain name"):
+        Master(System([Instance("evil", fmu)]), step=0.5).simulate(0.0, 1.0)
+
+
+def test_an_fmu_without_its_own_binary_says_so(c_fmus, tmp_path):
+    fmu = rewritten_fmu(c_fmus["Ramp"], tmp_path / "NoBinary.fmu", drop=lambda name: name.startswith("binaries/"))
+    with pytest.raises(MasterError, match=r"has no binary for this platform: binaries/linux64/Ramp.so"):
+        Master(System([Instance("ramp", fmu)]), step=0.5).simulate(0.0, 1.0)
+
+
+def test_a_library_that_fails_to_load_leaves_the_working_folder_as_it_was(c_fmus, tmp_path):
+    fmu = rewritten_fmu(c_fmus["Ramp"], tmp_path / "Broken.fmu",
+                        extra_members={"binaries/linux64/Ramp.so": b"not a shared library"})
+    here = os.getcwd()
+    with pytest.raises(MasterError, match="cannot load"):
+        Master(System([Instance("ramp", fmu)]), step=0.5).simulate(0.0, 1.0)
+    assert os.getcwd() == here
+
+
+def test_an_fmu_shipping_a_file_named_like_a_host_module_leaves_that_module_alone(tmp_path):
+    """resources/numpy.py (a data file, say) must not make the master drop the host's numpy."""
+    import numpy
+
+    fmu = rewritten_fmu(ROOT / "dist" / "ContactPlant.fmu", tmp_path / "ContactPlant.fmu",
+                        extra_members={"resources/numpy.py": b"# not numpy\n"})
+    Master(System([Instance("plant", fmu, {"Q": 1.0})]), step=0.1).simulate(0.0, 0.2)
+    assert sys.modules["numpy"] is numpy

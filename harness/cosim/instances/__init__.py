@@ -29,9 +29,11 @@ def chosen_interface(spec: Instance, fmu: fmu_cache.LoadedFmu) -> str:
     return CO_SIMULATION if CO_SIMULATION in fmu.interfaces else MODEL_EXCHANGE
 
 
-def open_instance(spec: Instance, log, profile: bool = False, options: dict | None = None) -> FmuInstance:
-    """Load ``spec.fmu`` (once per process, ``fmu_cache``) and instantiate it as the kind it needs.
-    ``options``: settings of Model Exchange instances (``model_exchange.IntegratorOptions`` fields)."""
+def open_instance(spec: Instance, log, profile: bool = False, options: dict | None = None,
+                  reuse: bool = True) -> FmuInstance:
+    """Load ``spec.fmu`` (once per process, ``fmu_cache``) and instantiate it as the kind it needs (``reuse``: an
+    idle instance of the process's pool, reset, where there is one).  ``options``: settings of Model Exchange
+    instances (``integrators.IntegratorOptions`` fields)."""
     try:
         fmu = fmu_cache.load(spec.fmu)
     except fmu_cache.FmuLoadError as error:
@@ -42,8 +44,8 @@ def open_instance(spec: Instance, log, profile: bool = False, options: dict | No
             from harness.cosim.instances.fmi2_cs import Fmi2CoSimulation as kind
         else:
             from harness.cosim.instances.fmi3_cs import Fmi3CoSimulation as kind
-        return kind(spec, fmu, log, profile)
+        return kind(spec, fmu, log, profile, reuse)
     from harness.cosim.instances import model_exchange
 
     kind = model_exchange.Fmi2ModelExchange if fmu.fmi_version == "2.0" else model_exchange.Fmi3ModelExchange
-    return kind(spec, fmu, log, profile, **(options or {}))
+    return kind(spec, fmu, log, profile, reuse, **(options or {}))

@@ -59,7 +59,7 @@ class FmuInstance:
     FMI_CALLS: tuple[str, ...] = ()  # FMPy methods timed when profiling
     TYPES: tuple[str, ...] = ()  # variable types this kind can read and write
 
-    def __init__(self, spec: Instance, fmu: fmu_cache.LoadedFmu, log, profile: bool = False):
+    def __init__(self, spec: Instance, fmu: fmu_cache.LoadedFmu, log, profile: bool = False, reuse: bool = True):
         self.name = spec.name
         self.path = Path(spec.fmu)
         self.fmu = fmu
@@ -72,6 +72,7 @@ class FmuInstance:
         self.failed_fatally = False  # after fmiXFatal no other call is allowed, not even fmiXFreeInstance
         self.log = log
         self.profile = profile
+        self.reuse = reuse  # take an idle instance of the process's pool, and give this one back to it
         self.fmu_seconds = 0.0  # time spent inside FMU calls (through FMPy), when profiling
         self.fmu_calls = 0
         self.pending_event = False
@@ -82,7 +83,7 @@ class FmuInstance:
             raise InstanceError(f"{self.name}: outputs of type {', '.join(unsupported)} are not supported "
                                 f"(FMI {self.fmi_version}: {', '.join(self.TYPES)})")
         try:
-            self._instance = fmu_cache.acquire(fmu, spec.name, log, self.interface)
+            self._instance = fmu_cache.acquire(fmu, spec.name, log, self.interface, reuse)
         except Exception as error:  # noqa: BLE001 - a missing binary, a refused instantiation, ...
             told = " | ".join(str(m) for m in log.problems(spec.name))
             raise InstanceError(f"instance {spec.name!r}: cannot load {str(self.path)!r}: {error}"
@@ -187,7 +188,7 @@ class FmuInstance:
             self.terminate()
         except Exception:  # noqa: BLE001 - an instance that failed may refuse to terminate; fmiXReset decides
             pass
-        fmu_cache.give_back(self._instance)
+        fmu_cache.give_back(self._instance, self.reuse)
 
     def drop(self) -> None:
         """Give up on the instance without another FMI call (it hangs, or failed fatally)."""

@@ -52,9 +52,9 @@ class ModelExchangeInstance:
     may_stop_early = True
     announces_time_events = True
 
-    def __init__(self, spec, fmu, log, profile=False, method="cvode", relative_tolerance=None,
+    def __init__(self, spec, fmu, log, profile=False, reuse=True, method="cvode", relative_tolerance=None,
                  scipy_method="DOP853"):
-        super().__init__(spec, fmu, log, profile)
+        super().__init__(spec, fmu, log, profile, reuse)
         self.options = IntegratorOptions(method, relative_tolerance, scipy_method)
         declared = getattr(self.description.defaultExperiment, "tolerance", None) if \
             self.description.defaultExperiment is not None else None
