@@ -7,7 +7,7 @@ import importlib
 import os
 import sys
 
-from harness.cosim.cli_util import VersionAction, plain
+from harness.cosim.cli_util import CommandParser, VersionAction, plain
 
 # Each command's module is imported only when that command runs (``simulate`` needs neither matplotlib nor
 # the reference solutions); the one-line help is for the list of commands.
@@ -26,7 +26,7 @@ COMMANDS = {
 
 def build_parser(command: str | None = None) -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     """The parser and the sub-parser of each command; only ``command``'s is complete (None: every one)."""
-    parser = argparse.ArgumentParser(prog="python -m harness", description=plain(__doc__))
+    parser = CommandParser(prog="python -m harness", description=plain(__doc__))
     parser.add_argument("--version", action=VersionAction)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, summary) in COMMANDS.items():

@@ -25,8 +25,10 @@ CONTACT_COLUMNS: dict[str, tuple[type, str]] = {
     "contact_time": (float, "time of the first row in contact [s] (with event location: the located onset)"),
     "settle_time": (float, "first row time from which |Fc - Fd| <= 2 % Fd at every later row [s]; empty if "
                            "never"),
-    "x2_error": (float, "final x2 minus the rest position -Fd/k of the plant's k [m]"),
-    "Fc_error": (float, "final Fc minus Fd [N]"),
+    # at the stop time the force may still be settling (zeta = 0.1 at the paper's values: at t = 1 s it is a
+    # transient), so these are named for the instant, not as steady-state errors
+    "x2_at_stop_minus_rest": (float, "x2 at the stop time minus the rest position -Fd/k of the plant's k [m]"),
+    "Fc_at_stop_minus_Fd": (float, "Fc at the stop time minus Fd [N]"),
 }
 
 
@@ -63,8 +65,8 @@ def contact_outcomes(result: SimulationResult) -> dict:
         "peak_contact_force": float(force.max()),
         "contact_time": contact_time,
         "settle_time": settle_time,
-        "x2_error": float(values["plant.x2"][-1] + desired / stiffness),
-        "Fc_error": float(force[-1] - desired),
+        "x2_at_stop_minus_rest": float(values["plant.x2"][-1] + desired / stiffness),
+        "Fc_at_stop_minus_Fd": float(force[-1] - desired),
     }
 
 

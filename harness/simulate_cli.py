@@ -47,10 +47,10 @@ class ApproachAndTouch(simulate_cli.Application):
         return approach_and_touch_system(4 if args.strategy is None else args.strategy, start_values,
                                          args.plant_fmu, args.controller_fmu)
 
-    def ssp_system(self, args, path, start_values, extract_to):
-        from harness.scenario_ssp import approach_and_touch_ssp_system
+    def ssp_system(self, args, loaded, start_values):
+        from harness.scenario_ssp import with_strategy
 
-        return approach_and_touch_ssp_system(path, start_values, args.strategy, extract_to=extract_to)
+        return with_strategy(loaded, start_values, args.strategy)
 
     def check_default_system(self, args, system, variables, start_values) -> None:
         missing = [name for name in missing_variables(variables, names_used(system)) if name not in start_values]

@@ -1,92 +1,54 @@
 """``python -m harness sweep``: run many co-simulations of the approach-and-touch system and map the outcomes.
 
 What varies: ``--vary NAME SPEC`` (a grid FROM:TO:COUNT or a list), ``--vary-rel NAME[,NAME] SPEC`` (changes
-around the nominal, e.g. -5%:+5%:11), ``--sample NAME DIST`` with ``--samples N --sampler sobol``; NAME is
-``instance.variable`` or a master option (strategy, step, tolerance, event_location, latency).  The axes form
-a full product.  Each scenario is one row of the table (CSV, written as it goes; ``--resume`` continues).
+around the nominal, in % or fractions: -5%:+5%:11 or -0.05:0.05:11), ``--sample NAME DIST`` with ``--samples N
+--sampler sobol``; NAME is ``instance.variable`` (a bare name where one instance has it) or a master option
+(strategy, step, tolerance, event_location, latency).  The axes form a full product.  Each scenario is one row
+of the table (CSV, written as it goes; ``--resume`` continues).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import re
-import sys
 import tempfile
 from pathlib import Path
 
-from harness.cosim.cli_util import parse_start_values, positive_float, positive_int
-from harness.cosim.sweep import (
-    MASTER_OPTIONS,
-    SAMPLERS,
-    Samples,
-    Settings,
-    SweepSpecError,
-    check_names,
-    default_context,
-    latency_input_of,
-    nominal_value,
-    parse_sample,
-    parse_vary,
-    parse_vary_rel,
-    scenario_values,
-    sweep,
-    write_parquet,
+from harness.cosim.cli_util import Once, parse_start_values, positive_int
+from harness.cosim.sweep import Settings, SweepSpecError
+from harness.cosim.sweep_cli import (
+    DEFAULT_OUTPUT,
+    _value_parser,
+    add_master_arguments,
+    add_run_arguments,
+    add_vary_arguments,
+    default_title,
+    run_sweep,
+    scenario_list,
+    settable_name,
 )
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU
 from harness.scenario_sweep import ApproachAndTouchSource, ApproachAndTouchSystemSource
 
-DEFAULT_OUTPUT = Path("results") / "sweep.csv"
-
-
+DEFAULTS = {"start_time": 0.0, "stop_time": 1.0, "step": 1e-2}  # the approach-and-touch sweep's
 
 
 def register_cli(subparsers) -> None:
     parser = subparsers.add_parser("sweep", help="parameter sweeps and robustness maps (process pool or Dask)",
                                    description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    # specs such as -5%:+5%:11 or -1:1:3 start with "-": take anything that starts with "-" and a digit as a
-    # value, not as an option (argparse does so for plain negative numbers only)
-    parser._negative_number_matcher = re.compile(r"^-\.?\d")
-    vary = parser.add_argument_group("what varies")
-    vary.add_argument("--vary", nargs=2, action="append", default=[], metavar=("NAME", "SPEC"),
-                      help="e.g. plant.k 90:110:41 (from, to, count) or plant.k 99.9,100,100.1; "
-                           "event_location on,off; strategy 1,2,3,4; latency 0:0.01:11")
-    vary.add_argument("--vary-rel", nargs=2, action="append", default=[], metavar=("NAMES", "SPEC"),
-                      help="e.g. plant.k,plant.c -5%%:+5%%:11: each name over nominal*(1+change), one axis each")
-    vary.add_argument("--sample", nargs=2, action="append", default=[], metavar=("NAME", "DIST"),
-                      help="LO:HI (uniform) or normal:MEAN:SD; the samples are drawn jointly")
-    vary.add_argument("--samples", type=positive_int, default=64, help="number of samples (default 64)")
-    vary.add_argument("--sampler", choices=SAMPLERS, default="sobol", help="default sobol (scrambled)")
-    vary.add_argument("--seed", type=int, default=0, help="seed of the sampler (default 0)")
+    _value_parser(parser)
+    add_vary_arguments(parser)
     system = parser.add_argument_group("the system and the master (the values that do not vary)")
-    system.add_argument("--strategy", type=int, choices=range(5), default=None, metavar="N",
+    system.add_argument("--strategy", type=int, choices=range(5), action=Once, default=None, metavar="N",
                         help="default 4 (with --ssp: the file's)")
-    system.add_argument("--ssp", type=Path, metavar="FILE", help="take the system from an SSP file")
-    system.add_argument("--start-values", nargs="+", metavar="NAME VALUE", default=[],
-                        help="fixed start values, e.g. controller.k 110")
-    system.add_argument("--plant-fmu", type=Path, default=PLANT_FMU)
-    system.add_argument("--controller-fmu", type=Path, default=CONTROLLER_FMU)
-    system.add_argument("--start-time", type=float, default=0.0)
-    system.add_argument("--stop-time", type=float, default=1.0, help="default 1 s")
-    system.add_argument("--step", type=positive_float, default=1e-2, help="default 0.01 s")
-    system.add_argument("--tolerance", type=positive_float, default=1e-10, help="default 1e-10 s")
-    system.add_argument("--fixed-step", action="store_true", help="no event location")
-    system.add_argument("--latency", type=float, default=0.0, help="detection latency [s] (default 0)")
-    system.add_argument("--latency-input", default="controller.Fc",
+    system.add_argument("--ssp", type=Path, action=Once, metavar="FILE", help="take the system from an SSP file")
+    system.add_argument("--start-values", nargs="+", action="extend", metavar="NAME VALUE", default=[],
+                        help="fixed start values, e.g. controller.k 110 (a bare name one instance has: Qm 12)")
+    system.add_argument("--plant-fmu", type=Path, action=Once, default=PLANT_FMU)
+    system.add_argument("--controller-fmu", type=Path, action=Once, default=CONTROLLER_FMU)
+    add_master_arguments(system)
+    system.add_argument("--latency-input", action=Once, default="controller.Fc",
                         help="the input whose connection the latency delays (default controller.Fc)")
-    run = parser.add_argument_group("where it runs, what it writes")
-    run.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,
-                     help=f"local worker processes (default {os.cpu_count() or 1})")
-    run.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://127.0.0.1:8786")
-    run.add_argument("--chunk-size", type=positive_int, help="scenarios per task (default: about 8 per worker)")
-    run.add_argument("--context", choices=("forkserver", "spawn"), default=default_context(),
-                     help=f"how local workers start (default {default_context()})")
-    run.add_argument("--output", type=Path, default=DEFAULT_OUTPUT, help=f"the table (default {DEFAULT_OUTPUT})")
-    run.add_argument("--resume", action="store_true", help="keep the rows in --output, run only the missing")
-    run.add_argument("--map", type=Path, help="the picture (default: the table's name with .png)")
-    run.add_argument("--no-map", action="store_true")
-    run.add_argument("--title", default="", help="title of the map")
-    run.add_argument("--no-progress", action="store_true")
+    add_run_arguments(parser, DEFAULT_OUTPUT)
     bench = parser.add_argument_group("benchmark")
     bench.add_argument("--bench", action="store_true",
                        help="measure throughput on the 4-step scenario against a bare FMU2Slave loop and exit")
@@ -95,40 +57,48 @@ def register_cli(subparsers) -> None:
     parser.set_defaults(func=run_sweep_cli)
 
 
+def _variables(source) -> dict:
+    from harness.cosim.system_cli import model_variables
+
+    return model_variables(source.system({}, None))
+
+
 def build(args):
     """The source, settings and scenario values the arguments describe (SweepSpecError if they are bad)."""
-    start_values = parse_start_values(args.start_values)
+    from harness.cosim.master import settable
+    from harness.cosim.system_cli import SpecError, qualify
+
+    given = parse_start_values(args.start_values)
     if args.ssp is not None:
         from harness.cosim.ssp import load_ssp
 
         if args.plant_fmu != PLANT_FMU or args.controller_fmu != CONTROLLER_FMU:
             raise SweepSpecError("--plant-fmu and --controller-fmu do not apply with --ssp")
         args._scratch = tempfile.TemporaryDirectory(prefix="sweep-ssp-")  # the extracted FMUs, for the workers
-        source = ApproachAndTouchSystemSource(load_ssp(args.ssp, args._scratch.name).system, start_values,
-                                              label=str(args.ssp), strategy=args.strategy)
+        loaded = load_ssp(args.ssp, args._scratch.name).system
+
+        def make(values):
+            return ApproachAndTouchSystemSource(loaded, values, label=str(args.ssp), strategy=args.strategy)
     else:
-        source = ApproachAndTouchSource(4 if args.strategy is None else args.strategy, start_values,
-                                        str(args.plant_fmu), str(args.controller_fmu))
-    if not args.stop_time > args.start_time:
-        raise SweepSpecError(f"--stop-time {args.stop_time!r} must be after --start-time {args.start_time!r}")
-    if not args.latency >= 0:
-        raise SweepSpecError(f"--latency {args.latency!r}; allowed: a time >= 0 s")
-    settings = Settings(args.start_time, args.stop_time, args.step, args.tolerance, not args.fixed_step,
+        def make(values):
+            return ApproachAndTouchSource(4 if args.strategy is None else args.strategy, values,
+                                          str(args.plant_fmu), str(args.controller_fmu))
+    source = make({})
+    variables = _variables(source)
+    try:
+        start_values = {qualify(name, variables, "--start-values", settable, "settable variable"): value
+                        for name, value in given.items()}
+    except SpecError as error:
+        raise SweepSpecError(str(error)) from None
+    if start_values:
+        source = make(start_values)
+    times = {name: getattr(args, name) if getattr(args, name) is not None else DEFAULTS[name] for name in DEFAULTS}
+    if not times["stop_time"] > times["start_time"]:
+        raise SweepSpecError(f"--stop-time {times['stop_time']!r} must be after --start-time {times['start_time']!r}")
+    settings = Settings(times["start_time"], times["stop_time"], times["step"], args.tolerance, not args.fixed_step,
                         args.latency, args.latency_input)
-    axes = [parse_vary(name, text) for name, text in args.vary]
-    for names, text in args.vary_rel:
-        axes.extend(parse_vary_rel(names, text, lambda name: nominal_value(source, settings, name)))
-    samples = None
-    if args.sample:
-        parsed = [parse_sample(name, text) for name, text in args.sample]
-        samples = Samples(tuple(n for n, _ in parsed), tuple(d for _, d in parsed), args.samples, args.sampler,
-                          args.seed)
-    if not axes and samples is None:
-        raise SweepSpecError("nothing varies: give --vary, --vary-rel or --sample (e.g. --vary plant.k 90:110:41); "
-                             f"names: instance.variable or {', '.join(MASTER_OPTIONS)}")
-    values = scenario_values(axes, samples)
-    check_names(source, [n for n in values[0] if not n.endswith(" (rel)")], latency_input_of(source, settings))
-    return source, settings, values
+    values = scenario_list(args, source, settings, settable_name(variables, "--vary"))
+    return source, settings, values, variables
 
 
 def run_sweep_cli(args, parser) -> int:
@@ -137,31 +107,18 @@ def run_sweep_cli(args, parser) -> int:
 
         return run_bench(args.bench_scenarios, args.context)
     try:
-        source, settings, values = build(args)
+        source, settings, values, variables = build(args)
     except (SweepSpecError, argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
+    from harness.cosim.connections import unit_of
     from harness.outcomes import contact_outcomes
+    from harness.sweep_report import draw_map, summary
 
-    where = f"Dask scheduler {args.scheduler}" if args.scheduler else f"{args.workers} local worker(s)"
-    print(f"{len(values)} scenarios on {where}; table: {args.output}", file=sys.stderr)
-    try:
-        result = sweep(source, values, contact_outcomes, settings, args.output, workers=args.workers,
-                       scheduler=args.scheduler, resume=args.resume, chunk_size=args.chunk_size,
-                       progress=not args.no_progress, context=args.context)
-    except SweepSpecError as error:
-        parser.error(str(error))
-    except KeyboardInterrupt:
-        print(f"interrupted: the finished scenarios are in {args.output}; --resume continues", file=sys.stderr)
-        return 130
-    print(f"wrote {args.output} ({len(result.rows)} scenarios, {result.ran} run now, {result.seconds:.1f} s)")
-    parquet = args.output.with_suffix(".parquet")
-    if write_parquet(result, parquet):
-        print(f"wrote {parquet}")
-    if not args.no_map:
-        from harness.sweep_report import draw_map
-
-        print(f"wrote {draw_map(result, args.map or args.output.with_suffix('.png'), args.title)}")
-    from harness.sweep_report import summary
-
-    print(summary(result))
-    return 0
+    units = {f"{instance}.{name}": unit_of(v) for instance, declared in variables.items()
+             for name, v in declared.items()}
+    strategy = "" if any("strategy" in v for v in values[:1]) else \
+        f", strategy {4 if args.strategy is None else args.strategy}" if args.ssp is None else ""
+    title = args.title if args.title is not None else default_title(f"approach and touch{strategy}", len(values),
+                                                                    settings)
+    return run_sweep(args, parser, source, settings, values, contact_outcomes,
+                     lambda result, path: draw_map(result, path, title, units, settings.stop_time), summary)

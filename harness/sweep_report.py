@@ -7,7 +7,17 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.cosim.cli_util import plural
 from harness.cosim.sweep import SweepResult
+from harness.cosim.sweep_map import (
+    axis_of,
+    count_colors,
+    grid,
+    intervals,
+    is_grid,
+    worst_of_corners,
+    worst_of_neighbours,
+)
 
 
 def _axes(result: SweepResult) -> list[str]:
@@ -15,33 +25,8 @@ def _axes(result: SweepResult) -> list[str]:
     return [n for n in result.varied if not n.endswith(" (rel)")]
 
 
-def _label(result: SweepResult, name: str) -> tuple[str, np.ndarray]:
-    """An axis label and its values: a relative change in % where the name was varied relatively."""
-    rel = f"{name} (rel)"
-    if rel in result.columns:
-        return f"{name} error [%]", 100.0 * result.column(rel)
-    unit = {"step": " [s]", "tolerance": " [s]", "latency": " [s]"}.get(name, "")
-    return name + unit, result.column(name).astype(float)
-
-
 def _fmt(value) -> str:
     return f"{value:.6g}" if isinstance(value, float) else str(value)
-
-
-def _intervals(values: np.ndarray, good: np.ndarray) -> list[tuple[float, float]]:
-    order = np.argsort(values, kind="stable")
-    runs, start, last = [], None, None
-    for v, g in zip(values[order], good[order]):
-        if g and start is None:
-            start = v
-        if g:
-            last = v
-        if not g and start is not None:
-            runs.append((start, last))
-            start = None
-    if start is not None:
-        runs.append((start, last))
-    return runs
 
 
 def _center(result: SweepResult, name: str):
@@ -77,17 +62,17 @@ def _one_impact_region(result: SweepResult, names: list[str], ok: np.ndarray, si
                     line &= result.column(other) == _center(result, other)
             if line.sum() < 2:
                 continue
-            runs = _intervals(result.column(name)[line], single[line])
+            runs = intervals(result.column(name)[line], single[line])
             where = "" if len(numeric) == 1 else " (others at their middle)"
             along.append(f"{name}{where} in " + (", ".join(f"[{_fmt(float(a))}, {_fmt(float(b))}]" for a, b in runs)
                                                  if runs else "no interval"))
         parts.append(head + ("; " if head and along else "") + "; ".join(along))
-    parts = [p for p in parts if p]
-    return (": " + " | ".join(parts)) if parts else ""
+    return [p for p in parts if p]
 
 
 def summary(result: SweepResult) -> str:
-    """One paragraph: how many scenarios, where one impact holds, the worst case."""
+    """A few lines: how many scenarios, where one impact holds (one line per value of a discrete axis), the worst
+    case and the largest margin."""
     names = _axes(result)
     status = result.column("status")
     ok = status == "ok"
@@ -112,72 +97,83 @@ def summary(result: SweepResult) -> str:
     single = ok & (impacts == 1)
     share = 100.0 * single.sum() / max(1, ok.sum())
     text.append(f"One impact in {int(single.sum())} of {int(ok.sum())} ({share:.0f} %)")
-    text[-1] += _one_impact_region(result, names, ok, single)
-    text[-1] += "."
+    region = _one_impact_region(result, names, ok, single)
+    if len(region) == 1:
+        text[-1] += f": {region[0]}."
+    else:
+        text[-1] += ":" if region else "."
+        text.extend(f"  {part}" for part in region)
     if ok.any():
         worst_impacts = np.where(ok, impacts, -1)
         tie_break = np.where(ok, -np.nan_to_num(min_force, nan=math.inf), -math.inf)
         worst = int(np.lexsort((tie_break, worst_impacts))[-1])
         row = result.rows[worst]
         where = ", ".join(f"{name} = {_fmt(row[name])}" for name in names)
-        text.append(f"Worst case: {row['impacts']} impacts, {row['lift_offs']} lift-offs, minimum contact force "
-                    f"{_fmt(row['min_contact_force'])} N at {where}.")
+        text.append(f"Worst case: {plural(row['impacts'], 'impact')}, {plural(row['lift_offs'], 'lift-off')}, "
+                    f"minimum contact force {_fmt(row['min_contact_force'])} N at {where}.")
         best = int(np.nanargmax(np.where(single, min_force, -math.inf))) if single.any() else None
         if best is not None:
             row = result.rows[best]
             where = ", ".join(f"{name} = {_fmt(row[name])}" for name in names)
             text.append(f"Largest margin with one impact: minimum contact force {_fmt(row['min_contact_force'])} N "
                         f"at {where}.")
-    return " ".join(text)
+    return "\n".join(text)
 
 
-def _grid(x: np.ndarray, y: np.ndarray, z: np.ndarray):
-    xs, ys = np.unique(x), np.unique(y)
-    grid = np.full((len(ys), len(xs)), np.nan)
-    grid[np.searchsorted(ys, y), np.searchsorted(xs, x)] = z
-    return xs, ys, grid
+FORCE_LEGEND = "contours: minimum contact force [N]"
 
 
-def _impact_colors(top: int):
-    """One colour per impact count 0..top (white: none, blue: one, then warmer)."""
-    import matplotlib.colors as colors
-
-    palette = ["#ffffff", "#2c7fb8", "#fdae61", "#d7191c", "#7b3294", "#404040"]
-    top = min(top, len(palette) - 1)
-    cmap = colors.ListedColormap(palette[:top + 1])
-    cmap.set_over(palette[-1])
-    return cmap, colors.BoundaryNorm(np.arange(-0.5, top + 1.5), cmap.N)
-
-
-def _heatmap(ax, result, rows, x_name, y_name, title):
-
-    x_label, x = _label(result, x_name)
-    y_label, y = _label(result, y_name)
-    impacts = result.column("impacts")[rows]
-    force = result.column("min_contact_force")[rows]
-    xs, ys, grid = _grid(x[rows], y[rows], impacts)
-    top = int(max(3, np.nanmax(grid) if np.isfinite(grid).any() else 3))
-    cmap, norm = _impact_colors(top)
-    mesh = ax.pcolormesh(xs, ys, grid, cmap=cmap, norm=norm, shading="nearest")
-    _, _, fgrid = _grid(x[rows], y[rows], force)
-    if np.isfinite(fgrid).sum() >= 4 and len(xs) > 1 and len(ys) > 1:
+def _heatmap(ax, result, rows, x_name, y_name, title, colors, units):
+    """Impacts on the grid, each cell between four scenarios coloured by the most impacts of its corners (so the
+    one-impact region's edges lie on grid lines, and every scenario around a blue cell touched once), the
+    scenarios as dots, and contours of the minimum contact force."""
+    cmap, norm, _ = colors
+    x_label, x = axis_of(result, x_name, units)
+    y_label, y = axis_of(result, y_name, units)
+    xs, ys, impacts = grid(x[rows], y[rows], result.column("impacts")[rows])
+    if len(xs) > 1 and len(ys) > 1:
+        mesh = ax.pcolormesh(xs, ys, worst_of_corners(impacts), cmap=cmap, norm=norm, shading="flat")
+    else:  # one row or column: no cells between grid points
+        mesh = ax.pcolormesh(xs, ys, impacts, cmap=cmap, norm=norm, shading="nearest")
+    ax.plot(x[rows], y[rows], ".", color="k", ms=1.5, alpha=0.6)
+    _, _, force = grid(x[rows], y[rows], result.column("min_contact_force")[rows])
+    if np.isfinite(force).sum() >= 4 and len(xs) > 1 and len(ys) > 1:
         from matplotlib.ticker import MaxNLocator
 
-        lo, hi = float(np.nanmin(fgrid)), float(np.nanmax(fgrid))
+        lo, hi = float(np.nanmin(force)), float(np.nanmax(force))
         levels = [lv for lv in MaxNLocator(5).tick_values(lo, hi) if lo < lv < hi] if hi > lo else []
         if levels:
-            lines = ax.contour(xs, ys, fgrid, levels=levels, colors="k", linewidths=0.7)
+            lines = ax.contour(xs, ys, force, levels=levels, colors="k", linewidths=0.7)
             ax.clabel(lines, fmt="%g N", fontsize=7)
     ax.set_xlabel(x_label)
     ax.set_ylabel(y_label)
     ax.set_title(title, fontsize=9)
-    return mesh, top
+    return mesh
 
 
-def draw_map(result: SweepResult, path: Path | str, title: str = "") -> Path:
-    """1-D: impacts and minimum contact force against the varied value.  2-D: a heatmap of impacts with
-    contours of the minimum contact force (or one line per value when the first axis has a few values and
-    the second many).  3-D: one heatmap per value of the first axis.  Samples: a scatter of the first two."""
+def _force_legend(fig) -> None:
+    """One legend for the contour lines of every panel (they all mean the same)."""
+    from matplotlib.lines import Line2D
+
+    fig.legend(handles=[Line2D([], [], color="k", lw=0.7, label=FORCE_LEGEND)], loc="upper left", fontsize=8,
+               frameon=False)
+
+
+def force_at_stop_label(stop_time: float | None) -> str:
+    """Fc at the end of the run minus Fd: with little damping (the paper's zeta = 0.1) the force is still settling
+    at t = 1 s, so it is named for the instant, not as a steady-state error."""
+    at = f"t = {stop_time:g} s, the stop time" if stop_time is not None else "the stop time"
+    return f"Fc - Fd at {at} [N]: where the force is still settling, a transient (not a steady-state error)"
+
+
+def draw_map(result: SweepResult, path: Path | str, title: str = "", units: dict | None = None,
+             stop_time: float | None = None) -> Path:
+    """1-D: impacts, minimum contact force and Fc - Fd at the stop time against the varied value.  2-D: a heatmap
+    of impacts with contours of the minimum contact force (or one line per value when the first axis has a few
+    values and the second many).  3-D: one heatmap per value of the first axis.  Samples: a scatter of the first
+    two.  Axes with the units of ``units`` (name -> unit); the colours are those of the impact counts that
+    occur; impacts change only at grid points (an interval or a cell between them shows the most impacts of
+    its ends or corners)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -186,54 +182,62 @@ def draw_map(result: SweepResult, path: Path | str, title: str = "") -> Path:
     names = [n for n in _axes(result) if len(set(result.column(n).tolist())) > 1] or _axes(result)[:1]
     impacts = result.column("impacts")
     force = result.column("min_contact_force")
+    colors = count_colors(impacts)
     few = len(names) == 2 and len(set(result.column(names[0]).tolist())) <= 6
     if len(names) == 1 or few:
         groups = sorted(set(result.column(names[0]).tolist())) if few else [None]
         x_name = names[1] if few else names[0]
-        x_label, x = _label(result, x_name)
-        fig, (top, middle, bottom) = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-        final_error = result.column("Fc_error")
+        x_label, x = axis_of(result, x_name, units)
+        fig, (top, middle, bottom) = plt.subplots(3, 1, figsize=(7, 7), sharex=True, layout="constrained")
+        at_stop = result.column("Fc_at_stop_minus_Fd")
         for number, group in enumerate(groups):
             rows = np.ones(len(x), bool) if group is None else result.column(names[0]) == group
             order = np.argsort(x[rows])
             label = None if group is None else f"{names[0]} = {_fmt(group)}"
             offset = 0.04 * (number - (len(groups) - 1) / 2)  # lines on the same count stay apart
-            top.step(x[rows][order], impacts[rows][order] + offset, where="mid", label=label)
-            middle.plot(x[rows][order], force[rows][order], marker=".", ms=3, label=label)
-            bottom.plot(x[rows][order], final_error[rows][order], marker=".", ms=3, label=label)
-        top.set_ylabel("impacts" + (" (lines offset)" if few else ""))
-        top.yaxis.get_major_locator().set_params(integer=True)
-        middle.set_ylabel("min contact force [N]")
+            xs, counts = x[rows][order], impacts[rows][order]
+            line, = top.plot(xs, counts + offset, "o", ms=3, label=label)
+            if len(xs) > 1:  # between two grid points: the more impacts of the two
+                top.stairs(worst_of_neighbours(counts) + offset, xs, baseline=None, color=line.get_color(), lw=1.0)
+            middle.plot(xs, force[rows][order], marker=".", ms=3, label=label)
+            bottom.plot(xs, at_stop[rows][order], marker=".", ms=3, label=label)
+        # each panel's name above it, at the left (the last is too long for a y label)
+        top.set_title("impacts" + (" (lines offset)" if few else "") + "; between grid points the more of the two",
+                      fontsize=9, loc="left")
+        top.set_yticks(colors[2])
+        middle.set_title("minimum contact force [N]", fontsize=9, loc="left")
         middle.axhline(0.0, color="0.5", lw=0.6)
-        bottom.set_ylabel("final Fc - Fd [N]")
+        bottom.set_title(force_at_stop_label(stop_time), fontsize=9, loc="left")
         bottom.axhline(0.0, color="0.5", lw=0.6)
         bottom.set_xlabel(x_label)
         bottom.ticklabel_format(axis="x", useOffset=False)
         if few:
             top.legend(fontsize=8)
-        top.set_title(title, fontsize=10)
-    elif len(names) == 2 and _is_grid(result, names):
+        fig.suptitle(title, fontsize=10)
+    elif len(names) == 2 and is_grid(result, names):
         fig, ax = plt.subplots(figsize=(6.4, 5))
-        mesh, top_count = _heatmap(ax, result, np.ones(len(impacts), bool), names[1], names[0], title)
-        fig.colorbar(mesh, ax=ax, ticks=range(top_count + 1), label="impacts")
-    elif len(names) == 3 and _is_grid(result, names):
+        mesh = _heatmap(ax, result, np.ones(len(impacts), bool), names[1], names[0], title, colors, units)
+        fig.colorbar(mesh, ax=ax, ticks=colors[2], label="impacts")
+        _force_legend(fig)
+    elif len(names) == 3 and is_grid(result, names):
         groups = sorted(set(result.column(names[0]).tolist()))
         columns = min(len(groups), 4)
-        fig, axes = plt.subplots(math.ceil(len(groups) / columns), columns, figsize=(3.6 * columns, 3.4),
+        fig, axes = plt.subplots(math.ceil(len(groups) / columns), columns, figsize=(3.6 * columns, 3.6),
                                  squeeze=False, sharey=True)
-        for ax, group in zip(axes.flat, groups):
-            mesh, top_count = _heatmap(ax, result, result.column(names[0]) == group, names[2], names[1],
-                                       f"{names[0]} = {_fmt(group)}")
-        fig.colorbar(mesh, ax=axes, ticks=range(top_count + 1), label="impacts")
+        for number, (ax, group) in enumerate(zip(axes.flat, groups)):
+            mesh = _heatmap(ax, result, result.column(names[0]) == group, names[2], names[1],
+                            f"{names[0]} = {_fmt(group)}", colors, units)
+            if number % columns:
+                ax.set_ylabel("")
+        fig.colorbar(mesh, ax=axes, ticks=colors[2], label="impacts")
         fig.suptitle(title, fontsize=10)
+        _force_legend(fig)
     else:
         fig, ax = plt.subplots(figsize=(6.4, 5))
-        x_label, x = _label(result, names[-1])
-        y_label, y = _label(result, names[-2] if len(names) > 1 else names[-1])
-        top_count = int(max(3, np.nanmax(impacts) if np.isfinite(impacts).any() else 3))
-        cmap, norm = _impact_colors(top_count)
-        points = ax.scatter(x, y, c=impacts, cmap=cmap, norm=norm, s=14, edgecolors="0.3", linewidths=0.3)
-        fig.colorbar(points, ax=ax, ticks=range(top_count + 1), label="impacts")
+        x_label, x = axis_of(result, names[-1], units)
+        y_label, y = axis_of(result, names[-2] if len(names) > 1 else names[-1], units)
+        points = ax.scatter(x, y, c=impacts, cmap=colors[0], norm=colors[1], s=14, edgecolors="0.3", linewidths=0.3)
+        fig.colorbar(points, ax=ax, ticks=colors[2], label="impacts")
         ax.set_xlabel(x_label)
         ax.set_ylabel(y_label)
         ax.set_title(title, fontsize=10)
@@ -242,8 +246,3 @@ def draw_map(result: SweepResult, path: Path | str, title: str = "") -> Path:
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
-
-
-def _is_grid(result: SweepResult, names: list[str]) -> bool:
-    distinct = [len(set(result.column(n).tolist())) for n in names]
-    return math.prod(distinct) == len(result.rows)

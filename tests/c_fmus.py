@@ -1,5 +1,8 @@
 """Small FMI 2.0 Co-Simulation FMUs written in C (``tests/cfmus/``), built with the system compiler against the
-FMI 2 headers that FMPy ships: FMUs that are not PythonFMU ones, for the master's tests."""
+FMI 2 headers that FMPy ships: FMUs that are not PythonFMU ones, for the master's tests.  Like the Modelica
+Reference-FMUs, BouncingBall declares units and a DefaultExperiment (0 to 3 s, step 0.01 s).
+
+``python tests/c_fmus.py NAME ... [--dest DIR]`` builds them from the command line (the README does)."""
 
 from __future__ import annotations
 
@@ -27,11 +30,12 @@ class Var:
     vr: int
     start: object = None
     depends_on: tuple[str, ...] = ()  # outputs: the inputs they depend on directly
+    unit: str | None = None  # Reals only
 
 
 MODELS: dict[str, list[Var]] = {
-    "BouncingBall": [Var("h", "Real", "output", 0), Var("v", "Real", "output", 1),
-                     Var("g", "Real", "parameter", 2, 9.81), Var("e", "Real", "parameter", 3, 0.7),
+    "BouncingBall": [Var("h", "Real", "output", 0, unit="m"), Var("v", "Real", "output", 1, unit="m/s"),
+                     Var("g", "Real", "parameter", 2, 9.81, unit="m/s2"), Var("e", "Real", "parameter", 3, 0.7),
                      Var("bounces", "Integer", "output", 0)],
     "Counter": [Var("count", "Integer", "output", 0), Var("limit", "Integer", "parameter", 1, 5)],
     "Gain": [Var("u", "Real", "input", 0, 0.0), Var("y", "Real", "output", 1, depends_on=("u",)),
@@ -44,6 +48,11 @@ MODELS: dict[str, list[Var]] = {
                  Var("b_in", "Boolean", "input", 0, False), Var("b_out", "Boolean", "output", 1),
                  Var("s_in", "String", "input", 0, "start"), Var("s_out", "String", "output", 1)],
 }
+
+
+# the DefaultExperiment of a model, as the Reference-FMUs declare one (attribute: value)
+EXPERIMENTS: dict[str, dict[str, float]] = {"BouncingBall": {"startTime": 0.0, "stopTime": 3.0, "stepSize": 0.01}}
+UNITS = {"m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}}  # their UnitDefinitions
 
 
 def _start(var: Var) -> str:
@@ -65,8 +74,9 @@ def model_description(name: str, can_roll_back: bool) -> str:
                                                                     "continuous")
         initial = ' initial="exact"' if var.causality == "parameter" else ""
         declared = ' declaredType="Mode"' if var.type == "Enumeration" else ""
+        unit = f' unit="{var.unit}"' if var.unit else ""
         scalars.append(f'    <ScalarVariable name="{var.name}" valueReference="{var.vr}" causality="{var.causality}" '
-                       f'variability="{variability}"{initial}>\n      <{var.type}{declared}{_start(var)}/>\n'
+                       f'variability="{variability}"{initial}>\n      <{var.type}{declared}{unit}{_start(var)}/>\n'
                        "    </ScalarVariable>")
     initial_unknowns = "\n".join(f'      <Unknown index="{index[var.name]}"/>'
                                  for var in variables if var.causality == "output")
@@ -77,13 +87,20 @@ def model_description(name: str, can_roll_back: bool) -> str:
              '        <Item name="off" value="1"/>\n        <Item name="on" value="2"/>\n'
              '      </Enumeration>\n    </SimpleType>\n  </TypeDefinitions>\n')
     flag = "true" if can_roll_back else "false"
+    used = sorted({var.unit for var in variables if var.unit})
+    base = {unit: " ".join(f"{k}={quoteattr(str(v))}" for k, v in UNITS[unit].items()) for unit in used}
+    units = "".join(f'    <Unit name="{unit}">\n      <BaseUnit {base[unit]}/>\n    </Unit>\n' for unit in used)
+    units = f"  <UnitDefinitions>\n{units}  </UnitDefinitions>\n" if used else ""
+    experiment = EXPERIMENTS.get(name)
+    default = ("  <DefaultExperiment " + " ".join(f'{k}="{v!r}"' for k, v in experiment.items()) + "/>\n"
+               if experiment else "")
     return (
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         f'<fmiModelDescription fmiVersion="2.0" modelName="{name}" guid="{{{uuid.uuid5(uuid.NAMESPACE_URL, name)}}}" '
         'generationTool="tests/c_fmus.py" variableNamingConvention="flat">\n'
         f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" '
         f'canGetAndSetFMUstate="{flag}" canSerializeFMUstate="{flag}"/>\n'
-        + (types if any(var.type == "Enumeration" for var in variables) else "")
+        + units + (types if any(var.type == "Enumeration" for var in variables) else "") + default
         + "  <ModelVariables>\n" + "\n".join(scalars) + "\n  </ModelVariables>\n"
         "  <ModelStructure>\n    <Outputs>\n" + outputs + "\n    </Outputs>\n"
         "    <InitialUnknowns>\n" + initial_unknowns + "\n    </InitialUnknowns>\n  </ModelStructure>\n"
@@ -134,3 +151,18 @@ def bounce_times(stop: float) -> list[float]:
         v *= BALL_E
         t += 2 * v / BALL_G
     return times
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python tests/c_fmus.py", description="build C test FMUs of tests/cfmus/")
+    parser.add_argument("names", nargs="+", choices=sorted(MODELS), metavar="NAME",
+                        help=f"one of {', '.join(sorted(MODELS))}")
+    parser.add_argument("--dest", type=Path, default=Path("."), help="the folder for the FMUs (default: here)")
+    options = parser.parse_args()
+    with __import__("tempfile").TemporaryDirectory() as scratch:
+        for model in options.names:
+            built = build(model, Path(scratch))
+            options.dest.mkdir(parents=True, exist_ok=True)
+            print(f"wrote {shutil.move(str(built), options.dest / built.name)}")

@@ -38,8 +38,8 @@ def test_measures_on_hand_made_rows():
     x2 = [0.0] * 9 + [-0.0502]
     measured = contact_outcomes(_result(time, Fc, contact, impacts, x2, Fc_min))
     assert measured == {"impacts": 2, "lift_offs": 1, "min_contact_force": 0.0, "peak_contact_force": 12.0,
-                        "contact_time": 0.2, "settle_time": 0.7, "x2_error": pytest.approx(-0.0002),
-                        "Fc_error": pytest.approx(0.02)}
+                        "contact_time": 0.2, "settle_time": 0.7, "x2_at_stop_minus_rest": pytest.approx(-0.0002),
+                        "Fc_at_stop_minus_Fd": pytest.approx(0.02)}
 
 
 def test_min_force_in_contact_comes_from_fc_min_between_samples():
@@ -56,7 +56,7 @@ def test_never_settled_and_never_touched():
     assert measured["impacts"] == 0 and measured["lift_offs"] == 0
     assert math.isnan(measured["contact_time"]) and math.isnan(measured["min_contact_force"])
     assert math.isnan(measured["settle_time"])
-    assert measured["Fc_error"] == -5.0
+    assert measured["Fc_at_stop_minus_Fd"] == -5.0
 
 
 def test_fig6_measures_against_the_closed_form_reference(built_fmus):
@@ -66,7 +66,7 @@ def test_fig6_measures_against_the_closed_form_reference(built_fmus):
     assert measured["impacts"] == 1 and measured["lift_offs"] == 0
     assert measured["contact_time"] == pytest.approx(reference["t_contact"], abs=1e-9)
     assert abs(measured["min_contact_force"]) < 1e-6  # the 4-step design grazes Fc = 0
-    assert abs(measured["Fc_error"]) < 1e-6 and abs(measured["x2_error"]) < 1e-8
+    assert abs(measured["Fc_at_stop_minus_Fd"]) < 1e-6 and abs(measured["x2_at_stop_minus_rest"]) < 1e-8
     # at rest from the last switch on (t_contact + t3)
     assert measured["settle_time"] == pytest.approx(reference["schedule"]["switch_times"][-1], abs=1e-9)
 

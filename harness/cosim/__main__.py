@@ -1,21 +1,21 @@
-"""python -m harness.cosim simulate: co-simulate any system of FMI 2.0 Co-Simulation FMUs (--fmu/--connect or
---ssp) with the event-locating master."""
+"""python -m harness.cosim simulate|sweep: co-simulate any system of FMI 2.0 Co-Simulation FMUs (--fmu/--connect
+or --ssp) with the event-locating master, once or over many scenarios."""
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
-from harness.cosim import simulate_cli
-from harness.cosim.cli_util import VersionAction, plain
+from harness.cosim import simulate_cli, sweep_cli
+from harness.cosim.cli_util import CommandParser, VersionAction, plain
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m harness.cosim", description=__doc__)
+    parser = CommandParser(prog="python -m harness.cosim", description=__doc__)
     parser.add_argument("--version", action=VersionAction)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     simulate_cli.register_cli(commands)
+    sweep_cli.register_cli(commands)
     for subparser in commands.choices.values():
         subparser.description = plain(subparser.description)
     args, unknown = parser.parse_known_args(sys.argv[1:] if argv is None else argv)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 
 
 def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None = None,
@@ -21,10 +22,19 @@ def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None 
             f"--start-values takes NAME VALUE pairs; {tokens[-1]!r} has no value"
         )
     values: dict[str, float] = {}
+    texts: dict[str, str] = {}
     for name, text in zip(tokens[::2], tokens[1::2]):
         if allowed is not None and name not in allowed:
+            import difflib
+
             known = ", ".join(sorted(allowed))
-            raise argparse.ArgumentTypeError(f"unknown start value {name!r}; allowed names: {known}")
+            close = difflib.get_close_matches(name, list(allowed), n=3, cutoff=0.6)
+            hint = f" (close: {', '.join(close)})" if close else ""
+            raise argparse.ArgumentTypeError(f"unknown start value {name!r}{hint}; allowed names: {known}")
+        if name in texts:
+            raise argparse.ArgumentTypeError(f"start value {name} is given twice ({texts[name]} and {text}); "
+                                             "give each once")
+        texts[name] = text
         if booleans and text.lower() in ("true", "false"):
             values[name] = text.lower() == "true"
             continue
@@ -76,6 +86,52 @@ def number_type(kind: type, allowed, requirement: str):
 positive_float = number_type(float, lambda value: math.isfinite(value) and value > 0, "a finite number > 0")
 finite_float = number_type(float, math.isfinite, "a finite number")
 positive_int = number_type(int, lambda value: value >= 1, ">= 1")
+
+
+def plural(count: int, word: str, many: str | None = None) -> str:
+    """``1 impact``, ``2 impacts`` (``many``: the plural where it is not ``word + "s"``)."""
+    return f"{count} {word if count == 1 else (many or word + 's')}"
+
+
+_RELATIVE = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(%?)\s*")
+
+
+def parse_relative(text: str, what: str) -> float:
+    """A relative change or half-width as a fraction: ``5%``, ``+2.5 %`` or ``0.05`` (a fraction).  A bare
+    number beyond [-1, 1] is refused as most likely a percentage without its sign (``5`` would be +500 %)."""
+    found = _RELATIVE.fullmatch(text)
+    if found is None:
+        raise argparse.ArgumentTypeError(f"{what}: {text!r} is not a relative value; allowed: a percentage like "
+                                         "5% or -2.5%, or a fraction like 0.05")
+    value = float(found.group(1))
+    if found.group(2):
+        return value / 100.0
+    if abs(value) > 1.0:
+        raise argparse.ArgumentTypeError(f"{what}: {text!r} as a fraction is {100 * value:+g} %; write {text}% for "
+                                         f"{text} percent, or a fraction like {value / 100:g}")
+    return value
+
+
+class Once(argparse.Action):
+    """An option that takes one value and may be given once: giving it again, under any of its names (e.g.
+    ``--output-interval`` after ``--step-size``), is a usage error naming both, instead of keeping the last."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = namespace.__dict__.setdefault("_given_once", {})
+        shown = " ".join(map(str, values)) if isinstance(values, list) else str(values)
+        if self.dest in given:
+            parser.error(f"{option_string} {shown}: already given as {given[self.dest]}; give it once")
+        given[self.dest] = f"{option_string} {shown}"
+        setattr(namespace, self.dest, values)
+
+
+class CommandParser(argparse.ArgumentParser):
+    """Usage errors as git gives them: one line of usage that points to --help, then the error (argparse's own
+    prints the whole synopsis, some twenty lines, before the one line that says what is wrong)."""
+
+    def error(self, message: str):
+        self.exit(2, f"usage: {self.prog} [OPTION ...]; all options: {self.prog} --help\n"
+                     f"{self.prog}: error: {message}\n")
 
 
 def plain(docstring: str | None) -> str | None:

@@ -25,7 +25,10 @@ class LogMessage:
     message: str
 
     def __str__(self) -> str:
-        return f"[{STATUS_NAMES[self.status]}] {self.instance}: {self.message}"
+        # PythonFMU puts the instance's name before the message itself: it is shown once
+        prefix = f"{self.instance}: "
+        text = self.message[len(prefix):] if self.instance and self.message.startswith(prefix) else self.message
+        return f"[{STATUS_NAMES[self.status]}] {self.instance}: {text}"
 
 
 class FmiLog:

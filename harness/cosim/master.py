@@ -52,6 +52,7 @@ from fmpy.fmi2 import (
 )
 
 from harness.cosim import events, fmu_cache
+from harness.cosim.connections import check_instances as check_connections
 from harness.cosim.fmi_log import FmiLog
 
 # Every PythonFMU FMU ships a copy of pythonfmu in its resources/ and imports it by that name when it is
@@ -602,7 +603,7 @@ class Master:
 
     def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False,
                  profile: bool = False, timeout: float | None = None, max_steps: int = MAX_STEPS,
-                 on_hang=None):
+                 on_hang=None, progress=None):
         if not (math.isfinite(step) and step > 0):
             raise ValueError(f"step = {step!r}; allowed: a finite communication step > 0 s")
         if not (math.isfinite(tolerance) and tolerance > 0):
@@ -622,6 +623,7 @@ class Master:
         self.timeout = timeout
         self.max_steps = max_steps
         self.on_hang = on_hang
+        self.progress = progress  # progress(t): called after every communication step (e.g. a progress bar)
         self.slaves: dict[str, _Slave] = {}
         self.rows: list[tuple] = []
         self._activity = None  # (instance, FMU call) while inside one, else None; read by the watchdog
@@ -738,6 +740,7 @@ class Master:
             self.slaves[spec.name] = _Slave(spec, self.log, self.profile)
         self.connections = [(self._ref(c.source, "output"), self._ref(c.target, "input"))
                             for c in self.system.connections]
+        check_connections(self.system.connections, self.slaves)  # one source per input, types, units
         self.indicators = [(self._ref(i.variable, "output"), i) for i in self.system.indicators]
         self.time_sources = [self._ref(name, "output") for name in self.system.time_events]
         self.exchange_order = self._feedthrough_order()
@@ -997,6 +1000,8 @@ class Master:
             if crossing is not None:
                 self._settle_on_new_side(indicator_values, crossing)
             self._record(t)
+            if self.progress is not None:
+                self.progress(t)
 
     def _settle_on_new_side(self, values: list[float], crossing: tuple[str, int]) -> None:
         """Right after a located crossing a Real indicator can still sit, by round-off, on its old side; it is
@@ -1086,7 +1091,8 @@ class Master:
         slave.failed_fatally = getattr(error, "status", None) == 4
         told = [" ".join(str(m).split()) for m in self.log.problems(slave.name)]  # one line
         detail = ("; FMU log: " + " | ".join(told)) if told else " (the FMU logged no message)"
-        return MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {error}{detail}")
+        return MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {str(error).rstrip('.')}"
+                           f"{detail}")
 
     def _step_all(self, t: float, h: float) -> None:
         for slave in self.slaves.values():

@@ -2,8 +2,10 @@
 
 The system is the one in an SSP file (--ssp), or any set of FMUs (--fmu [NAME=]PATH ... --connect SRC DST ...),
 or an application's built-in one (``Application``; ``python -m harness simulate``: the approach-and-touch
-system).  Events: --event, --time-event, --event-hint (on top of an SSP's own).  FMPy's flag names
---output-file, --step-size, --output-interval, --output-variables and --fmi-logging are accepted."""
+system).  Events: --event, --time-event, --event-hint (on top of an SSP's own).  Start, stop and step default to
+the FMUs' DefaultExperiment (an SSP's: the file's), and the summary says where each came from.  Names are
+instance.variable; a bare variable name is taken where one instance has it.  FMPy's flag names --output-file,
+--step-size, --output-interval, --output-variables and --fmi-logging are accepted."""
 
 from __future__ import annotations
 
@@ -14,22 +16,38 @@ import sys
 import tempfile
 import threading
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from harness.cosim.cli_util import VersionAction, finite_float, parse_start_values, positive_float, positive_int
-from harness.cosim.master import MAX_STEPS, Master, MasterError, StartValueError, System
+from harness.cosim.cli_util import (
+    Once,
+    VersionAction,
+    finite_float,
+    parse_start_values,
+    positive_float,
+    positive_int,
+)
+from harness.cosim.connections import unit_of
+from harness.cosim.experiment import ExperimentError, choose, describe, fmu_settings
+from harness.cosim.master import MAX_STEPS, Master, MasterError, StartValueError, System, settable
 from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path
+from harness.cosim.progress import ProgressLine
 from harness.cosim.results_io import column_types, column_units, write_csv, write_stats_json
 from harness.cosim.system_cli import (
     EVENT_SYNTAX,
     SpecError,
     check_system,
+    close_hint,
+    is_output,
+    model_descriptions,
     model_variables,
     outputs_of,
     parse_event_spec,
     parse_qualified,
     plain_system,
+    qualified_system,
+    qualify,
+    unit_definitions,
     with_events,
 )
 
@@ -43,6 +61,9 @@ class Application:
 
     default_output = Path("results") / "simulation.csv"
     summary_applies_to_every_event = False
+    # start, stop and step where neither the command line nor a DefaultExperiment gives them; the built-in
+    # system always runs with these (its FMUs' DefaultExperiments are not read)
+    default_experiment = {"start_time": 0.0, "stop_time": 1.0, "step": 1e-2}
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         """Options of the application (added before the generic ones)."""
@@ -55,10 +76,11 @@ class Application:
         """The built-in system, or None if there is none."""
         return None
 
-    def ssp_system(self, args, path: Path, start_values: dict, extract_to: str) -> System:
-        from harness.cosim.ssp import ssp_system  # lxml: only where an SSP is read
+    def ssp_system(self, args, loaded: System, start_values: dict) -> System:
+        """The system of an SSP file (``loaded``, as read) with ``start_values`` on top."""
+        from harness.cosim.ssp import with_start_values
 
-        return ssp_system(path, start_values, extract_to=extract_to)
+        return with_start_values(loaded, start_values)
 
     def check_default_system(self, args, system: System, variables: dict, start_values: dict) -> None:
         """``SpecError`` where the FMUs of the built-in system (maybe swapped by the user) lack what it uses."""
@@ -83,14 +105,20 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser = subparsers.add_parser("simulate", help=help, description=description or __doc__)
     parser.add_argument("--version", action=VersionAction)
     application.add_arguments(parser)
-    parser.add_argument("--ssp", type=Path, metavar="FILE",
+    parser.add_argument("--ssp", type=Path, action=Once, metavar="FILE",
                         help="take the system (FMUs, connections, parameter values, events) from an SSP file, "
                              "e.g. dist/ApproachAndTouch.ssp; --start-values apply on top of the file's values")
     parser.add_argument("--fmu", action="append", default=[], metavar="[NAME=]PATH",
                         help="an FMU instance of the system (repeat for each; NAME defaults to the file's stem); "
                              "with --connect, any system instead of the approach-and-touch one")
     parser.add_argument("--connect", nargs=2, action="append", default=[], metavar=("SRC", "DST"),
-                        help="a connection instance.output instance.input (repeat for each)")
+                        help="a connection instance.output instance.input (repeat for each); the types must be "
+                             "the same, and the units where both declare one")
+    parser.add_argument("--convert", nargs=2, action="append", default=[], metavar=("SRC", "DST"),
+                        help="a connection that converts exactly: an Integer, Enumeration or Boolean output into a "
+                             "Real input, a Boolean or Enumeration into an Integer (repeatable)")
+    parser.add_argument("--allow-unit-mismatch", action="store_true",
+                        help="run connections between different units (a warning each; nothing is converted)")
     parser.add_argument("--event", action="append", default=[], metavar=EVENT_SYNTAX,
                         help="a state event where the output crosses LEVEL (default 0; Integer/Boolean: where it "
                              "changes), in both directions unless one is given (repeatable)")
@@ -99,36 +127,41 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--event-hint", action="append", default=[], metavar="INSTANCE.VAR",
                         help="an output holding the time of an event the FMU located inside its last step, "
                              "tried first when a crossing is located (repeatable)")
-    parser.add_argument("--start-values", nargs="+", metavar="NAME VALUE", default=[],
-                        help="e.g. plant.k 120 controller.Qm 12 (instance.variable pairs; Booleans: 0, 1, "
-                             "true, false); only parameters, inputs and variables with initial exact or approx "
-                             "can be set")
-    parser.add_argument("--start-time", type=finite_float, default=0.0, help="default 0 s")
-    parser.add_argument("--stop-time", type=finite_float, default=1.0, help="default 1 s")
-    parser.add_argument("--step", "--step-size", "--output-interval", dest="step", type=positive_float,
-                        default=1e-2,
-                        help="communication step h (default 0.01 s); --output-interval is the same: the master "
-                             "records a row at every communication point and at both sides of every event")
-    parser.add_argument("--tolerance", type=positive_float, default=1e-10,
+    parser.add_argument("--start-values", nargs="+", action="extend", metavar="NAME VALUE", default=[],
+                        help="e.g. plant.k 120 controller.Qm 12 (instance.variable pairs, or a bare name one "
+                             "instance has; Booleans: 0, 1, true, false); only parameters, inputs and variables "
+                             "with initial exact or approx can be set; each name once")
+    experiment = application.default_experiment
+    parser.add_argument("--start-time", type=finite_float, action=Once, default=None,
+                        help=f"default: the DefaultExperiment's, else {experiment['start_time']:g} s")
+    parser.add_argument("--stop-time", type=finite_float, action=Once, default=None,
+                        help=f"default: the DefaultExperiment's, else {experiment['stop_time']:g} s")
+    parser.add_argument("--step", "--step-size", "--output-interval", dest="step", type=positive_float, action=Once,
+                        default=None,
+                        help=f"communication step h (default: the DefaultExperiment's stepSize, else "
+                             f"{experiment['step']:g} s); --output-interval is the same: the master records a row "
+                             "at every communication point and at both sides of every event (give one of them)")
+    parser.add_argument("--tolerance", type=positive_float, action=Once, default=1e-10,
                         help="event-time tolerance, smaller than the step (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
-    parser.add_argument("--max-steps", type=positive_int, default=MAX_STEPS, metavar="N",
+    parser.add_argument("--max-steps", type=positive_int, action=Once, default=MAX_STEPS, metavar="N",
                         help=f"refuse a run that takes more communication steps (default {MAX_STEPS})")
-    parser.add_argument("--timeout", type=positive_float, metavar="SECONDS",
+    parser.add_argument("--timeout", type=positive_float, action=Once, metavar="SECONDS",
                         help="stop a run that takes longer (wall-clock); what was recorded is written to "
                              "<output>.incomplete.csv")
-    parser.add_argument("--output", "--output-file", dest="output", type=Path, default=application.default_output,
+    parser.add_argument("--output", "--output-file", dest="output", type=Path, action=Once,
+                        default=application.default_output,
                         help=f"CSV (default {application.default_output})")
-    parser.add_argument("--output-variables", nargs="+", metavar="NAME", default=None,
+    parser.add_argument("--output-variables", nargs="+", action="extend", metavar="NAME", default=None,
                         help="only these outputs (instance.variable) in the CSV and the figure, after time "
                              "(default: every output in the CSV, every Real output in a generic figure)")
     parser.add_argument("--fmi-logging", action="store_true",
                         help="print every message the FMUs log (default: only those worse than OK)")
-    parser.add_argument("--stats-json", type=Path,
+    parser.add_argument("--stats-json", type=Path, action=Once,
                         help="write the run's statistics as JSON (settings, FMUs with GUID and SHA-256, versions, "
                              "events, counts, final values; schema: docs/stats.schema.json)")
-    parser.add_argument("--plot", type=Path, help="write the figure, .png, .pdf or .svg (default: the CSV's name "
-                                                  "with .png)")
+    parser.add_argument("--plot", type=Path, action=Once,
+                        help="write the figure, .png, .pdf or .svg (default: the CSV's name with .png)")
     parser.add_argument("--no-plot", action="store_true", help="write no figure")
     parser.set_defaults(func=run_simulate_cli, application=application)
 
@@ -211,6 +244,9 @@ class _Plan:
     figure_columns: list[str]
     own: bool  # the application's summary and figure apply
     note: str | None = None  # why the generic summary replaces the application's (told with it)
+    experiment: str | None = None  # where start, stop and step came from (told in the summary)
+    units: dict = field(default_factory=dict)  # column -> unit, for the generic figure
+    integers: frozenset = frozenset()  # Integer and Enumeration outputs (whole-number ticks in the figure)
 
 
 def _selected(values, columns: list[str] | None):
@@ -241,8 +277,6 @@ def _write_partial(args, result, plan: _Plan) -> str:
 
 
 def run_simulate_cli(args, parser) -> int:
-    if not args.stop_time > args.start_time:
-        parser.error(f"--stop-time {args.stop_time!r} must be after --start-time {args.start_time!r}")
     try:
         _check_outputs(args)
     except OutputPathError as error:
@@ -258,77 +292,167 @@ def run_simulate_cli(args, parser) -> int:
             signals.restore()
 
 
-def _system(args, start_values, folders) -> tuple[System, str]:
-    """The system the options describe and its form: "fmu", "ssp" or "default" (the application's)."""
+@dataclass
+class _Source:
+    """The system the options describe: its form ("fmu", "ssp" or "default", the application's), how to build
+    it with given start values, and what its DefaultExperiment declares (``{owner: {setting: value}}``)."""
+
+    form: str
+    build: object  # start values -> System
+    declared: dict = field(default_factory=dict)
+    where: str = ""  # whose DefaultExperiment it would be ("the FMUs'", "the SSP's")
+
+
+def _source(args, folders) -> _Source:
     application = args.application
     if args.fmu:
         if args.ssp is not None:
             raise SpecError("--fmu and --ssp: give the system one way; allowed: --fmu [NAME=]PATH ... or --ssp FILE")
         application.check_options(args, "fmu")
-        return plain_system(args.fmu, args.connect, start_values), "fmu"
-    if args.connect:
-        raise SpecError(f"--connect {' '.join(args.connect[0])}: connections apply with --fmu only (an SSP"
-                        + (" and the built-in system have" if application is not GENERIC else " has") + " their own)")
+        return _Source("fmu", lambda values: plain_system(args.fmu, args.connect, values, args.convert),
+                       where="the FMUs'")
+    for option in ("connect", "convert"):
+        if getattr(args, option):
+            raise SpecError(f"--{option} {' '.join(getattr(args, option)[0])}: connections apply with --fmu only (an "
+                            "SSP" + (" and the built-in system have" if application is not GENERIC else " has")
+                            + " their own)")
     if args.ssp is not None:
+        from harness.cosim.ssp import load_ssp  # lxml: only where an SSP is read
+
         application.check_options(args, "ssp")
         scratch = tempfile.TemporaryDirectory(prefix="ssp-")  # removed when this command ends
         folders.append(scratch)
-        return application.ssp_system(args, args.ssp, start_values, scratch.name), "ssp"
-    system = application.default_system(args, start_values)
-    if system is None:
+        loaded = load_ssp(args.ssp, scratch.name)
+        experiment = loaded.experiment
+        # the OSP annotation's step is a fixed-step algorithm's (baseStepSize): taken for --fixed-step runs
+        declared = {name: getattr(experiment, name) for name in experiment.declared
+                    if name != "step" or args.fixed_step}
+        return _Source("ssp", lambda values: application.ssp_system(args, loaded.system, values),
+                       {args.ssp.name: declared} if declared else {}, "the SSP's")
+    if application.default_system(args, {}) is None:
         raise SpecError("no system: give one with --fmu [NAME=]PATH ... --connect SRC DST ..., or --ssp FILE")
-    return system, "default"
+    return _Source("default", lambda values: application.default_system(args, values))
 
 
-def _texts_as_given(system: System, variables: dict, tokens: list[str]) -> System:
+def _qualified_start_values(args, variables: dict) -> tuple[dict, dict]:
+    """``--start-values`` with every name ``instance.variable`` (bare names of one instance qualified), and the
+    text each was given as (a String start value is the text as typed: ``a.s 5`` is "5", not the number)."""
+    parsed = parse_start_values(args.start_values, booleans=True, texts=True)
+    tokens = dict(zip(args.start_values[::2], args.start_values[1::2]))
+    values, texts, given_as = {}, {}, {}
+    for name, value in parsed.items():
+        qualified = qualify(name, variables, "--start-values", settable, "settable variable")
+        if qualified in values:
+            raise SpecError(f"--start-values: {given_as[qualified]} and {name} are both {qualified}; give it once")
+        values[qualified], texts[qualified], given_as[qualified] = value, tokens[name], name
+    return values, texts
+
+
+def _texts_as_given(system: System, variables: dict, texts: dict) -> System:
     """String start values exactly as typed (``--start-values a.s 5`` is the text "5", not the number)."""
-    typed = dict(zip(tokens[::2], tokens[1::2]))
     instances = []
     for instance in system.instances:
         declared = variables.get(instance.name, {})
-        values = {name: typed[f"{instance.name}.{name}"] if f"{instance.name}.{name}" in typed
+        values = {name: texts[f"{instance.name}.{name}"] if f"{instance.name}.{name}" in texts
                   and getattr(declared.get(name), "type", None) == "String" else value
                   for name, value in instance.start_values.items()}
         instances.append(replace(instance, start_values=values))
     return replace(system, instances=instances)
 
 
-def _plan(args, start_values, folders) -> _Plan:
-    """The system, checked against its FMUs' model descriptions before anything runs (``SpecError``)."""
+def _experiment(args, source: _Source, descriptions: dict) -> str | None:
+    """Start, stop and step from the command line, else the system's DefaultExperiment, else the defaults (set
+    on ``args``); the line that says where each came from (None for the built-in system)."""
+    declared = source.declared
+    if source.form == "fmu":
+        try:
+            declared = {name: found for name, description in descriptions.items()
+                        if (found := fmu_settings(description.defaultExperiment, name))}
+        except ExperimentError as error:
+            raise SpecError(str(error)) from None
+    given = {"start_time": args.start_time, "stop_time": args.stop_time, "step": args.step}
+    step_option = getattr(args, "_given_once", {}).get("step", "--step").split()[0]
+    options = {"start_time": "--start-time", "stop_time": "--stop-time", "step": step_option}
+    chosen = choose(given, declared, args.application.default_experiment, options,
+                    f"this command's defaults (not in {source.where} DefaultExperiment)")
+    start, stop = chosen["start_time"], chosen["stop_time"]
+    if not stop.value > start.value:
+        raise SpecError(f"the stop time {stop.value!r} s ({stop.origin}) must be after the start time "
+                        f"{start.value!r} s ({start.origin})")
+    args.start_time, args.stop_time, args.step = start.value, stop.value, chosen["step"].value
+    return None if source.form == "default" else describe(chosen)
+
+
+@dataclass
+class SystemPlan:
+    """The system the options describe, checked against its FMUs' model descriptions, with those descriptions,
+    and where its start, stop and step came from (set on ``args``)."""
+
+    system: System
+    descriptions: dict
+    variables: dict
+    form: str  # "fmu", "ssp" or "default"
+    start_values: dict  # --start-values, each name instance.variable
+    experiment: str | None  # the line saying where start, stop and step came from (None: the built-in system)
+
+
+def plan_system(args, folders) -> SystemPlan:
+    """The checked system of the options (``SpecError``): also what ``sweep`` runs."""
     events = [parse_event_spec(text) for text in args.event]
     time_events = [parse_qualified(text, "--time-event") for text in args.time_event]
     hints = [parse_qualified(text, "--event-hint") for text in args.event_hint]
-    system, form = _system(args, start_values, folders)
-    variables = model_variables(system)
-    system = _texts_as_given(system, variables, args.start_values)
-    if form == "default":
+    source = _source(args, folders)
+    skeleton = source.build({})
+    descriptions = model_descriptions(skeleton)
+    variables = model_variables(skeleton, descriptions)
+    start_values, texts = _qualified_start_values(args, variables)
+    system = _texts_as_given(source.build(start_values) if start_values else skeleton, variables, texts)
+    if source.form == "default":
         args.application.check_default_system(args, system, variables, start_values)
-    system = with_events(system, events, time_events, hints)
-    check_system(system, variables)
+    system = qualified_system(with_events(system, events, time_events, hints), variables)
+    check_system(system, variables, unit_definitions(descriptions), args.allow_unit_mismatch)
+    experiment = _experiment(args, source, descriptions)
+    return SystemPlan(system, descriptions, variables, source.form, start_values, experiment)
+
+
+def _plan(args, folders) -> _Plan:
+    """The system and what is written of it, checked before anything runs (``SpecError``)."""
+    planned = plan_system(args, folders)
+    system, variables = planned.system, planned.variables
     outputs = outputs_of(variables)
     if args.output_variables is not None:
-        unknown = [name for name in args.output_variables if name not in outputs]
+        chosen = [qualify(name, variables, "--output-variables", is_output, "output")
+                  for name in args.output_variables]
+        unknown = [name for name in chosen if name not in outputs]
         if unknown:
-            raise SpecError(f"--output-variables {' '.join(unknown)}: not an output of the system; outputs: "
+            instance, _, name = unknown[0].partition(".")
+            hint = close_hint(name, [o.partition(".")[2] for o in outputs if o.startswith(instance + ".")])
+            raise SpecError(f"--output-variables {' '.join(unknown)}: not an output of the system{hint}; outputs: "
                             f"{', '.join(outputs)}")
-        columns = list(dict.fromkeys(args.output_variables))
+        columns = list(dict.fromkeys(chosen))
     else:
         columns = None
     lacking = args.application.own_outputs_missing(variables, outputs)
     note = (f"note: the FMUs lack {', '.join(lacking)}: a generic summary and figure instead of the "
-            "application's") if lacking and form == "default" else None
+            "application's") if lacking and planned.form == "default" else None
     real_outputs = [f"{instance}.{v.name}" for instance, declared in variables.items()
                     for v in declared.values() if v.causality == "output" and v.type == "Real"]
-    return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note)
+    units = {f"{instance}.{v.name}": unit_of(v) for instance, declared in variables.items()
+             for v in declared.values() if v.causality == "output"}
+    integers = frozenset(f"{instance}.{v.name}" for instance, declared in variables.items()
+                         for v in declared.values() if v.causality == "output" and v.type in ("Integer", "Enumeration"))
+    return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note,
+                 planned.experiment, units, integers)
+
 
 
 def _run(args, parser, signals, folders) -> int:
     try:
-        start_values = parse_start_values(args.start_values, booleans=True, texts=True)
-        plan = _plan(args, start_values, folders)
+        plan = _plan(args, folders)
         system = plan.system
+        progress = ProgressLine(args.start_time, args.stop_time) if sys.stderr.isatty() else None
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
-                        timeout=args.timeout, max_steps=args.max_steps)
+                        timeout=args.timeout, max_steps=args.max_steps, progress=progress)
         master.check_run(args.start_time, args.stop_time)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
@@ -356,7 +480,11 @@ def _run(args, parser, signals, folders) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            result = master.simulate(args.start_time, args.stop_time)
+            try:
+                result = master.simulate(args.start_time, args.stop_time)
+            finally:
+                if progress is not None:
+                    progress.close()
         except StartValueError as error:
             parser.error(str(error))
         except MasterError as error:
@@ -392,14 +520,35 @@ def _print_log(args, messages) -> None:
             print(f"FMU log: {message}", file=sys.stderr)
 
 
+def _mode(args, system: System) -> str:
+    """How the run went: "fixed step", "event location", or "no events declared" where nothing was to locate."""
+    if args.fixed_step:
+        return "fixed step"
+    return "event location" if system.indicators or system.time_events else "no events declared"
+
+
+def _figure_title(args, system: System, mode: str) -> str:
+    """What was run: the FMUs (or the SSP file), the time span, the step and how events were handled."""
+    what = args.ssp.name if args.ssp is not None else ", ".join(
+        instance.name if Path(instance.fmu).stem == instance.name else f"{instance.name} ({Path(instance.fmu).name})"
+        for instance in system.instances)
+    watched = [i.variable for i in system.indicators] + list(system.time_events)
+    if mode == "event location":
+        shown = ", ".join(watched[:4]) + (f" and {len(watched) - 4} more" if len(watched) > 4 else "")
+        mode = f"events located on {shown}"
+    return f"{what}: {args.start_time!r} to {args.stop_time!r} s, h = {args.step!r} s, {mode}"
+
+
 def _write_outputs(args, result, plan: _Plan, master) -> None:
     _write_result(args.output, result.values, plan)
     if args.stats_json:  # before the summary: a summary that cannot be printed loses no file
         write_stats_json(args.stats_json, result, master, args.start_time, args.stop_time)
     stats = result.statistics
-    mode = "fixed step" if args.fixed_step else "event location"
+    mode = _mode(args, plan.system)
     print(f"wrote {args.output} ({len(result.values)} rows, {args.start_time} to {args.stop_time} s, "
           f"h = {args.step} s, {mode})")
+    if plan.experiment:
+        print(f"  {plan.experiment}")
     values = result.values
     if plan.note:
         print(plan.note, file=sys.stderr)
@@ -434,6 +583,7 @@ def _write_outputs(args, result, plan: _Plan, master) -> None:
         else:
             from harness.cosim.plots import plot_outputs
 
-            title = f"h = {args.step} s, {mode}"
-            drawn = plot_outputs(values, plan.figure_columns, stats.events, figure, title, fixed_step=args.fixed_step)
+            drawn = plot_outputs(values, plan.figure_columns, stats.events, figure,
+                                 _figure_title(args, plan.system, mode), fixed_step=args.fixed_step, units=plan.units,
+                                 integers=plan.integers)
             print(f"wrote {drawn}")

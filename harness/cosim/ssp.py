@@ -85,6 +85,8 @@ class Experiment:
     start_time: float = 0.0
     stop_time: float = DEFAULT_STOP_TIME
     step: float = DEFAULT_STEP  # written as the OSP fixed-step algorithm's baseStepSize
+    # what a file read declared of these ("start_time", "stop_time", "step"); the others are the defaults
+    declared: frozenset = field(default=frozenset(), compare=False)
 
 
 def _typed_value(variable, value):
@@ -437,6 +439,8 @@ def _experiment(root) -> Experiment:
     if default is None:
         return Experiment()
     where = "DefaultExperiment"
+    declared = {name for name, attribute in (("start_time", "startTime"), ("stop_time", "stopTime"))
+                if default.get(attribute) is not None}
     start = _finite(default.get("startTime", 0.0), f"{where} startTime")
     stop = _finite(default.get("stopTime", DEFAULT_STOP_TIME), f"{where} stopTime")
     if not stop > start:
@@ -447,7 +451,8 @@ def _experiment(root) -> Experiment:
         base = _finite(step.get("baseStepSize"), f"{where} osp:FixedStepAlgorithm baseStepSize")
         if not base > 0:
             raise SspError(f"{where}: osp:FixedStepAlgorithm baseStepSize = {base!r}; allowed: a step > 0")
-    return Experiment(start, stop, base)
+        declared.add("step")
+    return Experiment(start, stop, base, frozenset(declared))
 
 
 def _chosen(sets: list[tuple[str, dict]], name: str | None, where: str) -> dict:

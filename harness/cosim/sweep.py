@@ -102,7 +102,6 @@ class Samples:
         return [{name: float(col[i]) for name, col in zip(self.names, columns)} for i in range(self.count)]
 
 
-_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 
 
 def _number(text: str, what: str) -> float:
@@ -169,18 +168,25 @@ def _grid(text: str, end_value, what: str, allowed: str) -> np.ndarray:
 
 
 def _fraction(text: str, what: str) -> float:
-    if not re.fullmatch(rf"\s*{_NUMBER}\s*%\s*", text):
-        raise SweepSpecError(f"{what}: {text!r} is not a percentage like -5% or +2.5%")
-    return _number(text.strip().rstrip("%"), what) / 100.0
+    """A relative change: a percentage (``-5%``) or a fraction (``-0.05``), as everywhere (``parse_relative``)."""
+    from argparse import ArgumentTypeError
+
+    from harness.cosim.cli_util import parse_relative
+
+    try:
+        return parse_relative(text, what)
+    except ArgumentTypeError as error:
+        raise SweepSpecError(str(error)) from None
 
 
 def parse_vary_rel(names: str, text: str, nominal: Callable[[str], float]) -> list[Axis]:
-    """``--vary-rel NAME[,NAME...] SPEC``: SPEC ``-5%:+5%:11`` or ``-1%,0%,+1%``; one axis per name, each
-    over ``nominal(name) * (1 + change)``."""
+    """``--vary-rel NAME[,NAME...] SPEC``: SPEC ``-5%:+5%:11`` (or in fractions ``-0.05:0.05:11``) or a list
+    ``-1%,0%,+1%``; one axis per name, each over ``nominal(name) * (1 + change)``."""
     what = f"--vary-rel {names} {text}"
     if ":" in text:
         changes = _grid(text, lambda end: _fraction(end, what), what,
-                        "allowed: FROM%:TO%:COUNT (e.g. -5%:+5%:11) or a list like -1%,0%,+1%")
+                        "allowed: FROM:TO:COUNT in % or fractions (e.g. -5%:+5%:11 or -0.05:0.05:11) or a list like "
+                        "-1%,0%,+1%")
     else:
         changes = np.array([_fraction(t, what) for t in text.split(",")])
     axes = []

@@ -1,14 +1,20 @@
 """Any system from the command line: ``--fmu``, ``--connect``, ``--event`` ... specs, and the checks made on a
-``System`` before it runs (variables that exist, start values that can be set), from the FMUs' model
-descriptions.  Every problem is a ``SpecError`` (a usage error) naming the bad text and what is allowed."""
+``System`` before it runs (variables that exist, start values that can be set, connections that fit), from the
+FMUs' model descriptions.  Every problem is a ``SpecError`` (a usage error) naming the bad text and what is
+allowed.
+
+Names are ``instance.variable``; a bare variable name is accepted where exactly one instance has a variable of
+that name that fits (``qualify``): ``--start-values e 0.8`` is ``ball.e`` when only ``ball`` has an ``e``."""
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 from dataclasses import replace
 from pathlib import Path
 
+from harness.cosim.connections import ConnectionCheckError, ConvertingConnection, check_connections
 from harness.cosim.master import (
     INDICATOR_TYPES,
     Connection,
@@ -43,10 +49,45 @@ def parse_fmu_spec(text: str) -> tuple[str, Path]:
 
 
 def parse_qualified(text: str, option: str) -> str:
+    """A variable's name as given: ``instance.variable``, or a bare name that ``qualify`` resolves later."""
     instance, dot, variable = text.partition(".")
-    if not dot or not instance or not variable:
-        raise SpecError(f"{option} {text!r}: allowed: INSTANCE.VAR, e.g. plant.Fc")
+    if not text.strip() or (dot and (not instance or not variable)):
+        raise SpecError(f"{option} {text!r}: allowed: INSTANCE.VAR, e.g. plant.Fc (or VAR where one instance has it)")
     return text
+
+
+def close_hint(name: str, candidates, count: int = 3) -> str:
+    """`` (close: a, b)`` for the candidates that look like ``name``, or ``""``."""
+    close = difflib.get_close_matches(name, list(candidates), n=count, cutoff=0.6)
+    return f" (close: {', '.join(close)})" if close else ""
+
+
+def qualify(name: str, variables: dict[str, dict], option: str, fits=None, kind: str = "variable") -> str:
+    """``name`` as ``instance.variable``: as given where it names an instance, else the one instance that has a
+    variable of that name for which ``fits(variable)`` holds (a ``SpecError`` where none or several do)."""
+    instance, dot, _ = name.partition(".")
+    if dot and instance in variables:
+        return name
+    owners = [owner for owner, declared in variables.items()
+              if name in declared and (fits is None or fits(declared[name]))]
+    if len(owners) == 1:
+        return f"{owners[0]}.{name}"
+    if owners:
+        raise SpecError(f"{option} {name!r} is ambiguous: {' or '.join(f'{owner}.{name}' for owner in owners)}; "
+                        "write INSTANCE.VAR")
+    fitting = [(owner, v) for owner, declared in variables.items() for v, variable in declared.items()
+               if fits is None or fits(variable)]
+    if dot:  # an instance that is not there (and no variable of the whole name)
+        raise SpecError(f"{option} {name!r}: no instance {instance!r}{close_hint(instance, variables)}; "
+                        f"instances: {', '.join(variables)}")
+    close = difflib.get_close_matches(name, {v for _, v in fitting}, n=3, cutoff=0.6)
+    hint = f" (close: {', '.join(f'{owner}.{v}' for owner, v in fitting if v in close)})" if close else ""
+    raise SpecError(f"{option} {name!r}: no instance has {article(kind)} {kind} of that name{hint}; write "
+                    f"INSTANCE.VAR, instances: {', '.join(variables)}")
+
+
+def is_output(variable) -> bool:
+    return variable.causality == "output"
 
 
 def parse_event_spec(text: str) -> EventIndicator:
@@ -69,8 +110,10 @@ def parse_event_spec(text: str) -> EventIndicator:
     return EventIndicator(variable, _DIRECTIONS[direction_text] if colon else 0, level)
 
 
-def plain_system(fmus: list[str], connections: list[list[str]], start_values: dict) -> System:
-    """The ``System`` of ``--fmu [NAME=]PATH ... --connect SRC DST ...`` with ``--start-values``."""
+def plain_system(fmus: list[str], connections: list[list[str]], start_values: dict,
+                 converting: list[list[str]] = ()) -> System:
+    """The ``System`` of ``--fmu [NAME=]PATH ... --connect SRC DST ... --convert SRC DST ...`` with
+    ``--start-values``."""
     instances: dict[str, Path] = {}
     for text in fmus:
         name, path = parse_fmu_spec(text)
@@ -87,6 +130,8 @@ def plain_system(fmus: list[str], connections: list[list[str]], start_values: di
         per_instance[instance][variable] = value
     links = [Connection(parse_qualified(source, "--connect"), parse_qualified(target, "--connect"))
              for source, target in connections]
+    links += [ConvertingConnection(parse_qualified(source, "--convert"), parse_qualified(target, "--convert"))
+              for source, target in converting]
     return System(instances=[Instance(name, path, per_instance[name]) for name, path in instances.items()],
                   connections=links)
 
@@ -99,8 +144,8 @@ def with_events(system: System, indicators: list[EventIndicator], time_events: l
                    event_hints=[*system.event_hints, *(h for h in event_hints if h not in system.event_hints)])
 
 
-def model_variables(system: System) -> dict[str, dict]:
-    """``{instance: {variable name: ModelVariable}}`` of every instance, from its FMU's model description."""
+def model_descriptions(system: System) -> dict[str, object]:
+    """``{instance: ModelDescription}`` of every instance (FMPy's, read from its FMU)."""
     from fmpy import read_model_description
 
     found = {}
@@ -109,11 +154,38 @@ def model_variables(system: System) -> dict[str, dict]:
         if not path.is_file():
             raise SpecError(f"instance {instance.name!r}: FMU file {str(path)!r} does not exist")
         try:
-            description = read_model_description(str(path))
+            found[instance.name] = read_model_description(str(path))
         except Exception as error:  # noqa: BLE001 - anything fmpy cannot read is not an FMU for us
             raise SpecError(f"instance {instance.name!r}: {str(path)!r} is not a readable FMU: {error}") from None
-        found[instance.name] = {v.name: v for v in description.modelVariables}
     return found
+
+
+def model_variables(system: System, descriptions: dict[str, object] | None = None) -> dict[str, dict]:
+    """``{instance: {variable name: ModelVariable}}`` of every instance, from its FMU's model description."""
+    descriptions = model_descriptions(system) if descriptions is None else descriptions
+    return {name: {v.name: v for v in description.modelVariables} for name, description in descriptions.items()}
+
+
+def unit_definitions(descriptions: dict[str, object]) -> dict[str, dict]:
+    """``{instance: {unit name: Unit}}`` from the model descriptions."""
+    return {name: {unit.name: unit for unit in (description.unitDefinitions or [])}
+            for name, description in descriptions.items()}
+
+
+def qualified_system(system: System, variables: dict[str, dict]) -> System:
+    """``system`` with every connection, event indicator, time-event source and event hint named
+    ``instance.variable`` (``qualify``: bare names where one instance has a fitting variable)."""
+    def link(connection):
+        return replace(connection, source=qualify(connection.source, variables, "--connect source", is_output,
+                                                  "output"),
+                       target=qualify(connection.target, variables, "--connect target", connectable,
+                                      "input or tunable parameter"))
+
+    return replace(system, connections=[link(c) for c in system.connections],
+                   indicators=[replace(i, variable=qualify(i.variable, variables, "--event", is_output, "output"))
+                               for i in system.indicators],
+                   time_events=[qualify(t, variables, "--time-event", is_output, "output") for t in system.time_events],
+                   event_hints=[qualify(h, variables, "--event-hint", is_output, "output") for h in system.event_hints])
 
 
 def _describe(variable) -> str:
@@ -136,8 +208,11 @@ def outputs_of(variables: dict[str, dict]) -> list[str]:
             for v in declared.values() if v.causality == "output"]
 
 
-def check_system(system: System, variables: dict[str, dict]) -> None:
-    """Every variable the system names exists with a causality that fits; every start value can be set."""
+def check_system(system: System, variables: dict[str, dict], units: dict[str, dict] | None = None,
+                 allow_unit_mismatch: bool = False) -> list[str]:
+    """Every variable the system names exists with a causality that fits; every start value can be set; every
+    connection fits (``harness.cosim.connections``: one source per input, matching types and units).  Returns
+    the unit mismatches allowed by ``allow_unit_mismatch`` (one line each)."""
     known = ", ".join(variables)
     for qualified, role, causalities in (
             [(c.source, "--connect source", ("output",)) for c in system.connections]
@@ -147,11 +222,13 @@ def check_system(system: System, variables: dict[str, dict]) -> None:
             + [(h, "--event-hint", ("output",)) for h in system.event_hints]):
         instance, _, name = qualified.partition(".")
         if instance not in variables:
-            raise SpecError(f"{role} {qualified!r}: no instance {instance!r}; instances: {known}")
+            raise SpecError(f"{role} {qualified!r}: no instance {instance!r}{close_hint(instance, variables)}; "
+                            f"instances: {known}")
         variable = variables[instance].get(name)
         if variable is None or variable.causality not in causalities:
             fitting = sorted(v.name for v in variables[instance].values() if v.causality in causalities)
-            what = "no such variable" if variable is None else f"it is {_describe(variable)}"
+            what = (f"no such variable{close_hint(name, fitting)}" if variable is None
+                    else f"it is {_describe(variable)}")
             raise SpecError(f"{role} {qualified!r}: {what}; {' or '.join(causalities)} variables of "
                             f"{instance!r}: {', '.join(fitting) or 'none'}")
         if role == "--connect target" and not connectable(variable):
@@ -171,10 +248,15 @@ def check_system(system: System, variables: dict[str, dict]) -> None:
             variable = declared.get(name)
             if variable is not None and settable(variable):
                 continue
-            allowed = ", ".join(sorted(v.name for v in declared.values() if settable(v))) or "none"
-            what = "no such variable" if variable is None else f"{instance.name}.{name} has {_describe(variable)}"
+            names = sorted(v.name for v in declared.values() if settable(v))
+            what = (f"no such variable{close_hint(name, names)}" if variable is None
+                    else f"{instance.name}.{name} has {_describe(variable)}")
             raise SpecError(f"start value {instance.name}.{name}: {what}, and cannot be set; settable variables "
-                            f"of {instance.name!r}: {allowed}")
+                            f"of {instance.name!r}: {', '.join(names) or 'none'}")
+    try:
+        return check_connections(system.connections, variables, units, allow_unit_mismatch)
+    except ConnectionCheckError as error:
+        raise SpecError(str(error)) from None
 
 
 def names_used(system: System) -> list[str]:

@@ -266,7 +266,7 @@ def test_version(tmp_path, command):
      (["--event", "plant.x1:up"], ["'plant.x1:up'", "rising, falling"]),
      (["--event", "plant.x1@high"], ["'plant.x1@high'", "not a number"]),
      (["--event", "plant.x1@inf"], ["'plant.x1@inf'", "finite"]),
-     (["--event", "x1"], ["--event 'x1'", "INSTANCE.VAR"]),
+     (["--event", "xx1"], ["--event 'xx1'", "no instance has an output of that name (close: plant.x1)"]),
      (["--event", "plant.m"], ["--event 'plant.m'", "causality parameter", "output variables of 'plant'"]),
      (["--time-event", "ball.t"], ["--time-event 'ball.t'", "no instance 'ball'"]),
      (["--event-hint", "plant"], ["--event-hint 'plant'", "INSTANCE.VAR"]),
@@ -313,7 +313,7 @@ def test_the_approach_and_touch_system_in_the_plain_form_is_the_scenario(tmp_pat
                     "--event", "plant.gap", "--event", "plant.impacts", "--event", "plant.Fc:rising@0",
                     "--time-event", "controller.next_event_time", "--event-hint", "plant.event_time",
                     "--start-values", "plant.v_start", "3.5404967036280044", "plant.delta", "0.1",
-                    "controller.strategy", "4", "--output", str(tmp_path / "plain.csv"),
+                    "controller.strategy", "4", "--stop-time", "1", "--output", str(tmp_path / "plain.csv"),
                     "--stats-json", str(plain_stats), "--no-plot", cwd=tmp_path)
     scenario = run_cli("simulate", "--output", str(tmp_path / "scenario.csv"), "--stats-json", str(scenario_stats),
                        "--no-plot", cwd=tmp_path)
@@ -325,11 +325,11 @@ def test_the_approach_and_touch_system_in_the_plain_form_is_the_scenario(tmp_pat
 
 
 def test_string_start_values_are_taken_as_typed(fmus, tmp_path):
-    """``--start-values a.s_in 5`` sets the text "5" on a String (the same token is the number 5 elsewhere);
+    """``--start-values a.s_in 05`` sets the text "05" on a String (the same token is the number 5 elsewhere);
     text for a Real is refused naming the type."""
     out = tmp_path / "types.csv"
-    done = run_cli("simulate", "--fmu", f"a={fmus['AllTypes']}", "--start-values", "a.s_in", "5", "a.r_in", "2",
-                   "a.s_in", "05", "--stop-time", "0.02", "--no-plot", "--output", str(out), cwd=tmp_path,
+    done = run_cli("simulate", "--fmu", f"a={fmus['AllTypes']}", "--start-values", "a.s_in", "05", "a.r_in", "2",
+                   "--stop-time", "0.02", "--no-plot", "--output", str(out), cwd=tmp_path,
                    module="harness.cosim")
     assert done.returncode == 0, done.stderr
     assert "  final a.s_out = 05" in done.stdout.splitlines() and "  final a.r_out = 2" in done.stdout.splitlines()
