@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from harness.cosim.cli_util import parse_start_values
+from harness.cosim.cli_util import Once, parse_relative, parse_start_values
 from harness.fmu_sources import model_module
 
 bangbang_design = model_module("bangbang_design")
@@ -116,22 +116,37 @@ def largest_contact_keeping_velocity(strategy, m, k, c, Fd, Qm) -> float | None:
 
 
 def parse_uncertainty(text: str) -> dict[str, float]:
-    """``"m=0.05,k=0.05,c=0.05"`` -> ``{"m": 0.05, ...}``; names m, k, c, values relative half-widths in [0, 1)."""
-    values = {}
+    """``"m=5%,k=0.05,c=5%"`` -> ``{"m": 0.05, ...}``: relative half-widths in [0, 1) of the true plant's m, k, c
+    (written ``m`` or ``plant.m``; a percentage or a fraction, as everywhere); each name once."""
+    values, given = {}, {}
     for item in text.split(","):
         name, equals, number = item.strip().partition("=")
-        if not equals or name not in ("m", "k", "c"):
+        bare = name.strip().removeprefix("plant.")
+        if not equals or bare not in ("m", "k", "c"):
             raise argparse.ArgumentTypeError(
-                f"--uncertainty takes NAME=VALUE items separated by commas, NAME one of m, k, c; got {item!r}")
-        try:
-            value = float(number)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"--uncertainty {name}={number!r} is not a number") from None
-        if not (math.isfinite(value) and 0.0 <= value < 1.0):
+                f"NAME=VALUE items separated by commas, NAME one of m, k, c (or plant.m, plant.k, plant.c); got "
+                f"{item!r}")
+        if bare in values:
+            raise argparse.ArgumentTypeError(f"{given[bare]} and {item.strip()} set {bare} twice; give it once")
+        value = parse_relative(number, name.strip())
+        if not 0.0 <= value < 1.0:
             raise argparse.ArgumentTypeError(
-                f"--uncertainty {name}={number} must be a relative half-width in [0, 1) (0.05 for +-5 %)")
-        values[name] = value
+                f"{name.strip()}={number} must be a relative half-width in [0, 1): e.g. 5% or 0.05 for +-5 %")
+        values[bare], given[bare] = value, item.strip()
     return values
+
+
+def design_start_values(tokens: list[str] | None) -> dict[str, float]:
+    """``--start-values``: the controller's model, ``controller.k 120`` or (the only instance here) ``k 120``."""
+    tokens = list(tokens or [])
+    for position in range(0, len(tokens) - 1, 2):
+        name = tokens[position]
+        if name.startswith("plant."):
+            raise argparse.ArgumentTypeError(
+                f"start value {name!r}: the design uses the controller's model of the plant, "
+                f"controller.{name.removeprefix('plant.')}; the true plant's deviation is --uncertainty")
+        tokens[position] = name.removeprefix("controller.")
+    return parse_start_values(tokens, START_VALUES)
 
 
 def _max_delay(text: str) -> float:
@@ -155,15 +170,17 @@ def register_cli(subparsers) -> None:
     parser.add_argument(
         "--start-values",
         nargs="+",
+        action="extend",
         metavar="NAME VALUE",
-        help="parameters as NAME VALUE pairs, names: "
+        help="the controller's model as NAME VALUE pairs, names controller.NAME or NAME: "
         + ", ".join(f"{name} ({text}, default {DEFAULTS[name]:g})" for name, text in START_VALUES.items()),
     )
-    parser.add_argument("--uncertainty", type=parse_uncertainty, default={}, metavar="m=U,k=U,c=U",
-                        help="relative half-widths of the true plant's m, k, c around the model (0.05: +-5 %%)")
-    parser.add_argument("--max-delay", type=_max_delay, default=0.0, metavar="SECONDS",
+    parser.add_argument("--uncertainty", type=parse_uncertainty, action=Once, default={}, metavar="m=U,k=U,c=U",
+                        help="relative half-widths of the true plant's m, k, c (or plant.m, ...) around the model, "
+                             "as percentages or fractions (5%% or 0.05: +-5 %%)")
+    parser.add_argument("--max-delay", type=_max_delay, action=Once, default=0.0, metavar="SECONDS",
                         help="each force change reaches the plant up to this late (default 0)")
-    parser.add_argument("--frontier", type=Path, metavar="FILE.png",
+    parser.add_argument("--frontier", type=Path, action=Once, metavar="FILE.png",
                         help="draw v_a of the robust designs against the uncertainty (0 to +-10 %%, at --max-delay) "
                         "and against the delay (0 to 10 ms, at --uncertainty)")
     parser.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
@@ -343,7 +360,7 @@ def draw_frontier(path: Path, params, uncertainty, designs) -> dict:
 
 def run_design_cli(args, parser) -> int:
     try:
-        params = {**DEFAULTS, **parse_start_values(args.start_values, START_VALUES)}
+        params = {**DEFAULTS, **design_start_values(args.start_values)}
         designs = design_table(**params)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))

@@ -168,6 +168,18 @@ def force_at_stop_label(stop_time: float | None) -> str:
 
 def draw_map(result: SweepResult, path: Path | str, title: str = "", units: dict | None = None,
              stop_time: float | None = None) -> Path:
+    """``map_figure``, written to ``path``."""
+    fig = map_figure(result, title, units, stop_time)  # (which chooses the Agg backend first)
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def map_figure(result: SweepResult, title: str = "", units: dict | None = None, stop_time: float | None = None):
     """1-D: impacts, minimum contact force and Fc - Fd at the stop time against the varied value.  2-D: a heatmap
     of impacts with contours of the minimum contact force (or one line per value when the first axis has a few
     values and the second many).  3-D: one heatmap per value of the first axis.  Samples: a scatter of the first
@@ -241,8 +253,4 @@ def draw_map(result: SweepResult, path: Path | str, title: str = "", units: dict
         ax.set_xlabel(x_label)
         ax.set_ylabel(y_label)
         ax.set_title(title, fontsize=10)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return path
+    return fig

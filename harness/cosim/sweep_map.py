@@ -94,6 +94,18 @@ def _label(name: str, units: dict) -> str:
 
 def draw_outcomes(result, outcomes: list[str], path: Path | str, title: str = "", units: dict | None = None,
                   integers=frozenset()) -> Path:
+    """``outcomes_figure``, written to ``path``."""
+    figure = outcomes_figure(result, outcomes, title, units, integers)  # (which chooses the Agg backend first)
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(figure)
+    return path
+
+
+def outcomes_figure(result, outcomes: list[str], title: str = "", units: dict | None = None, integers=frozenset()):
     """A sweep of any system: one varied name, each outcome (up to ``MAX_PANELS``) against it; two on a grid,
     a heatmap of the first outcome, one cell per scenario; otherwise a scatter of the first two varied names
     coloured by it.  ``units`` labels names and outcomes; ``integers`` (counts) get whole-number ticks and
@@ -147,8 +159,4 @@ def draw_outcomes(result, outcomes: list[str], path: Path | str, title: str = ""
         axis.set_xlabel(x_label)
         axis.set_ylabel(y_label)
         axis.set_title(title, fontsize=10)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110, bbox_inches="tight")
-    plt.close(figure)
-    return path
+    return figure

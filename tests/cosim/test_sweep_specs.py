@@ -95,8 +95,10 @@ def test_bad_vary_names_the_text_and_what_is_allowed(name, text, said):
 
 
 def test_bad_relative_and_sample_specs():
-    with pytest.raises(SweepSpecError, match="'5' is not a percentage"):
+    with pytest.raises(SweepSpecError, match="'5' as a fraction is \\+500 %; write 5% for 5 percent"):
         parse_vary_rel("plant.k", "5:+5%:3", lambda name: 1.0)
+    with pytest.raises(SweepSpecError, match="'5x' is not a relative value"):
+        parse_vary_rel("plant.k", "5x:+5%:3", lambda name: 1.0)
     with pytest.raises(SweepSpecError, match="HI must be greater than LO"):
         parse_sample("plant.k", "110:90")
     with pytest.raises(SweepSpecError, match="normal:MEAN:SD"):
@@ -148,7 +150,7 @@ def test_cli_runs_a_relative_sweep_with_a_negative_spec(tmp_path):
     assert [float(line.split(",")[1]) for line in lines] == pytest.approx([99.9, 100.0, 100.1])
     assert [int(line.split(",")[3]) for line in lines] == [1, 1, 2]
     assert (tmp_path / "rel.png").stat().st_size > 10_000
-    assert "3 scenarios (plant.k from 99.9 to 100.1); 3 ok, 0 failed. One impact in 2 of 3" in done.stdout
+    assert "3 scenarios (plant.k from 99.9 to 100.1); 3 ok, 0 failed.\nOne impact in 2 of 3" in done.stdout
 
 
 def test_cli_sweeps_the_system_of_an_ssp_file(tmp_path):
