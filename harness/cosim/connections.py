@@ -6,11 +6,13 @@ descriptions.  ``check_connections`` raises ``ConnectionCheckError`` naming the 
 calls it when it sets a system up, the command line before anything runs.
 
 * **One source per input**: two connections into one input would leave the last one set winning.
-* **Types**: an output goes into an input of the same FMI type.  A *converting* connection
-  (``ConvertingConnection``, ``--convert SRC DST``) asks for one of the conversions in ``CONVERSIONS``, which
-  are exact: an Integer or Enumeration into a Real (every 32-bit integer is a double), a Boolean into a
-  Real or an Integer (0 or 1), an Enumeration into an Integer.  Nothing else converts: a Real into an
-  Integer or a Boolean would round or truncate, and a String holds text.
+* **Types**: an output goes into an input of the same FMI type (an FMI 2.0 Real is an FMI 3.0 Float64, an
+  Integer an Int32).  A *converting* connection (``ConvertingConnection``, ``--convert SRC DST``) asks for a
+  conversion that is exact (``exact_conversion``): an integer (up to 32 bits, or an FMI 2.0 Enumeration) or a
+  Float32 into a Float64/Real, an integer of up to 16 bits into a Float32, an integer into a wider integer
+  type, a Boolean into a number (0 or 1).  Nothing else converts: a real into an integer or a Boolean would
+  round or truncate, a wider type into a narrower one could overflow, and a String or Binary holds text or
+  bytes.
 * **Units**: where both ends declare a unit (the variable's, or its declared type's) they must be the same
   unit: the same name, or two names whose ``UnitDefinitions`` give the same base units, factor and offset.
   A mismatch is an error unless allowed (``allow_unit_mismatch``, ``--allow-unit-mismatch``); then it is a
@@ -24,9 +26,11 @@ import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-# (source type, target type) pairs a converting connection may join; each conversion is exact
-CONVERSIONS = {("Integer", "Real"), ("Enumeration", "Real"), ("Boolean", "Real"), ("Boolean", "Integer"),
-               ("Enumeration", "Integer")}
+from harness.cosim.variables import BOOLEAN, INTEGER, INTEGER_RANGES, REAL, family
+
+SAME = {"Real": "Float64", "Integer": "Int32"}  # FMI 2.0 types that are an FMI 3.0 type under another name
+# the integers every value of which a real type holds exactly (a double has 53 bits, a float 24)
+EXACT_IN = {"Float64": 2**53, "Float32": 2**24}
 
 
 class ConnectionCheckError(ValueError):
@@ -47,8 +51,8 @@ class ConvertingConnection:
 
 
 def unit_of(variable) -> str | None:
-    """The unit a Real variable declares, on itself or on its declared type (None: none)."""
-    if variable is None or getattr(variable, "type", None) != "Real":
+    """The unit a real variable declares, on itself or on its declared type (None: none)."""
+    if variable is None or family(getattr(variable, "type", None)) != REAL:
         return None
     declared = getattr(variable, "declaredType", None)
     return getattr(variable, "unit", None) or (getattr(declared, "unit", None) if declared is not None else None) \
@@ -74,17 +78,36 @@ def same_unit(source: str, target: str, source_definitions=None, target_definiti
     return a is not None and a == b
 
 
+def exact_conversion(source_type: str, target_type: str) -> bool:
+    """Whether every value of ``source_type`` has the same value in ``target_type``."""
+    source, target = SAME.get(source_type, source_type), SAME.get(target_type, target_type)
+    if family(source) == BOOLEAN:
+        return family(target) in (REAL, INTEGER)
+    if family(target) == REAL:
+        if family(source) == REAL:
+            return source == "Float32" and target == "Float64"
+        if family(source) == INTEGER:
+            low, high = INTEGER_RANGES["Integer" if source_type == "Enumeration" else source]
+            return max(-low, high) <= EXACT_IN[target]
+        return False
+    if family(target) == INTEGER and family(source) == INTEGER:
+        low, high = INTEGER_RANGES["Integer" if source_type == "Enumeration" else source]
+        target_low, target_high = INTEGER_RANGES[target]
+        return target_low <= low and high <= target_high
+    return False
+
+
 def type_problem(source_type: str, target_type: str, converting: bool) -> str | None:
     """Why an output of ``source_type`` cannot go into an input of ``target_type`` (None: it can)."""
-    if source_type == target_type:
+    if SAME.get(source_type, source_type) == SAME.get(target_type, target_type):
         return None
-    if (source_type, target_type) in CONVERSIONS:
+    if exact_conversion(source_type, target_type):
         return None if converting else (
             f"types differ ({source_type} into {target_type}); this conversion is exact: ask for it with "
             "--convert SRC DST instead of --connect (Python: harness.cosim.connections.ConvertingConnection)")
-    exact = ", ".join(f"{a} into {b}" for a, b in sorted(CONVERSIONS))
-    return (f"types differ ({source_type} into {target_type}) and no conversion is exact; the conversions "
-            f"there are: {exact}")
+    return (f"types differ ({source_type} into {target_type}) and no conversion is exact (exact ones: an integer "
+            "into a real or a wider integer that holds every value, a Float32 into a Float64, a Boolean into a "
+            "number)")
 
 
 def _pair(connection) -> str:

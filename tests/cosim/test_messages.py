@@ -24,7 +24,7 @@ def test_the_instance_name_an_fmu_puts_before_its_message_is_shown_once():
 
 def test_a_failure_reads_as_one_sentence(c_fmus):
     """main said "failed with status 2 (discard).; FMU log: ..." (FMPy's full stop, then ours)."""
-    from harness.cosim.master import _Slave
+    from harness.cosim.instances.fmi2_cs import Fmi2CoSimulation as _Slave
 
     system = System([Instance("counter", c_fmus["Counter"], {"limit": 2})])
     original = _Slave.asks_to_terminate
