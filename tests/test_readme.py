@@ -13,7 +13,9 @@ says how the block is checked, several separated by ";":
 * ``<!-- readme-test: same output as `COMMAND` -->`` (before a runnable block): it prints what COMMAND prints;
 * ``<!-- readme-test: checked by tests/FILE.py::TEST -->``: not run here (long-running); TEST must exist;
 * ``<!-- readme-test: not run: REASON -->``: a synopsis, or a command this environment stands in for;
-* every block that runs must exit with status 0: a crash at exit fails it.
+* every block that runs must exit with status 0: a crash at exit fails it;
+* a block leaves no file behind that git would show as untracked (what it writes goes where .gitignore keeps it
+  out of git, e.g. results/).
 
 A block whose lines start with ``$ `` is a transcript: the commands after ``$ `` and then what they print.
 Any other block without a marker must be a shell block (no language, ``sh``, ``bash``, ``console``) or a
@@ -108,10 +110,19 @@ NOT_IN_A_CLONE = shutil.ignore_patterns(".git", ".venv", "__pycache__", "*.pyc",
 
 @pytest.fixture
 def clone(tmp_path) -> Path:
-    """A folder like a fresh clone after the quick start: the project's files and .venv."""
+    """A folder like a fresh clone after the quick start: the project's files and .venv (and a git repository, so
+    that what a block leaves behind can be told from what .gitignore keeps out)."""
     shutil.copytree(ROOT, tmp_path / "clone", ignore=NOT_IN_A_CLONE)
     (tmp_path / "clone" / ".venv").symlink_to(Path(sys.prefix), target_is_directory=True)
+    subprocess.run(["git", "init", "-q"], cwd=tmp_path / "clone", check=True)
     return tmp_path / "clone"
+
+
+def untracked(clone: Path) -> set[str]:
+    """The files git shows as untracked (not ignored) in the clone."""
+    done = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=clone, check=True,
+                          capture_output=True, text=True)
+    return {line[3:] for line in done.stdout.splitlines() if line.startswith("?? ")}
 
 
 def environment(clone: Path) -> dict[str, str]:
@@ -168,10 +179,13 @@ def test_readme_block(block: Block, clone: Path):
         from test_interop import require_ecos
 
         require_ecos()
+    before = untracked(clone)
     done, expected = run_block(block, clone)
     # every block exits cleanly: a crash at exit (PythonFMU's, README Known limits) is a failure
     assert done.returncode == 0, (
         f"{block.name} failed (exit status {done.returncode}):\n{block.text}\n---\n{done.stdout}")
+    left = sorted(untracked(clone) - before - {"readme_block.py"})
+    assert not left, f"{block.name} leaves files behind that git would show as untracked: {left}"
     if expected is not None:
         assert matches(expected, done.stdout), f"{block.name} prints\n{done.stdout}\nbut the README says\n{expected}"
     same_as = block.marker("same output as")

@@ -59,8 +59,8 @@ def count_colors(counts):
     import matplotlib.colors as colors
 
     counts = sorted({int(c) for c in counts if np.isfinite(c)}) or [0]
-    cmap = colors.ListedColormap([COUNT_PALETTE[min(c, len(COUNT_PALETTE) - 1)] for c in counts])
-    cmap.set_bad("0.75")
+    cmap = colors.ListedColormap([COUNT_PALETTE[min(c, len(COUNT_PALETTE) - 1)] for c in counts]).with_extremes(
+        bad="0.75")  # grey: a failed scenario
     edges = [counts[0] - 0.5, *((a + b) / 2 for a, b in zip(counts, counts[1:])), counts[-1] + 0.5]
     return cmap, colors.BoundaryNorm(edges, cmap.N), counts
 
