@@ -29,6 +29,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from harness.cosim.cli_util import plural
 from harness.cosim.master import Master
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
 
@@ -140,7 +141,8 @@ def run_loop_bench(repeats: int = 5) -> dict:
               f"{row['bare_loop_s'] * 1e3:.1f} ms over the same {row['communication_steps']} steps: "
               f"{row['ratio']:.2f}x", flush=True)
     for row in results["events"]:
-        print(f"  {row['case']}: {row['state_events']} state events, {row['location_trials']} location trials, "
+        print(f"  {row['case']}: {plural(row['state_events'], 'state event')}, "
+              f"{plural(row['location_trials'], 'location trial')}, "
               f"{row['trials_per_event']:.2f} per event", flush=True)
     results["cli"] = cli_cpu(repeats)
     cli = results["cli"]

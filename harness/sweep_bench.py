@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from harness.cosim.cli_util import plural
 from harness.cosim.master import Master
 from harness.cosim.sweep import Settings, parse_vary, scenario_values, sweep
 from harness.outcomes import contact_outcomes
@@ -88,7 +89,7 @@ def run_bench(count: int = 200, context: str | None = None) -> int:
         per_scenario = result.seconds * workers / count
         by_workers[workers] = result.seconds
         rss = [(pid, m[0], m[-1]) for pid, m in result.worker_memory.items()]
-        print(f"  sweep, {workers} worker(s): {result.seconds:.2f} s wall ({ok} ok), "
+        print(f"  sweep, {plural(workers, 'worker')}: {result.seconds:.2f} s wall ({ok} ok), "
               f"{60 * count / result.seconds:.0f} scenarios/min; per scenario and worker {1e3 * per_scenario:.2f} ms "
               f"= {per_scenario / floor:.2f}x the bare loop (pool start-up included); median inside a worker "
               f"{1e3 * inside:.2f} ms = {inside / floor:.2f}x")

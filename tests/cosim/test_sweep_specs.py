@@ -194,6 +194,6 @@ def test_cli_interrupted_then_resumed_runs_each_scenario_once(tmp_path):
 def test_bench_runs_and_prints_its_figures(tmp_path):
     done = _cli("--bench", "--bench-scenarios", "4", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    for said in ("bare FMU2Slave loop", "sweep, 1 worker(s)", "sweep, 2 worker(s)", "scenarios/min",
+    for said in ("bare FMU2Slave loop", "sweep, 1 worker:", "sweep, 2 workers:", "scenarios/min",
                  "x the bare loop", "resident memory", "scaling 1 -> 2 workers"):
         assert said in done.stdout
