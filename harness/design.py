@@ -128,7 +128,7 @@ def parse_uncertainty(text: str) -> dict[str, float]:
                 f"{item!r}")
         if bare in values:
             raise argparse.ArgumentTypeError(f"{given[bare]} and {item.strip()} set {bare} twice; give it once")
-        value = parse_relative(number, name.strip())
+        value = parse_relative(number, f"{name.strip()}={number}")
         if not 0.0 <= value < 1.0:
             raise argparse.ArgumentTypeError(
                 f"{name.strip()}={number} must be a relative half-width in [0, 1): e.g. 5% or 0.05 for +-5 %")

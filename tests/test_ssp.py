@@ -250,7 +250,11 @@ def test_simulate_with_the_ssp_prints_what_the_default_scenario_prints(tmp_path,
     from_scenario = capsys.readouterr().out
     assert main(["simulate", "--ssp", str(SHIPPED), "--no-plot", "--output", str(tmp_path / "ssp.csv")]) == 0
     from_ssp = capsys.readouterr().out
-    assert from_ssp.replace("ssp.csv", "scenario.csv") == from_scenario
+    # the same, and one line more: where start, stop and step came from (the file's DefaultExperiment)
+    lines = from_ssp.replace("ssp.csv", "scenario.csv").splitlines()
+    assert lines[1] == ("  start 0.0 s and stop 1.0 s from ApproachAndTouch.ssp's DefaultExperiment; h = 0.01 s: this "
+                        "command's defaults (not in the SSP's DefaultExperiment)")
+    assert "\n".join(lines[:1] + lines[2:]) + "\n" == from_scenario
     assert (tmp_path / "ssp.csv").read_bytes() == (tmp_path / "scenario.csv").read_bytes()
     assert "impacts: 1;" in from_ssp and "state event at t = 0.028244624523 s" in from_ssp
 
