@@ -394,6 +394,7 @@ class SystemPlan:
     form: str  # "fmu", "ssp" or "default"
     start_values: dict  # --start-values, each name instance.variable
     experiment: str | None  # the line saying where start, stop and step came from (None: the built-in system)
+    unit_mismatches: list = field(default_factory=list)  # allowed by --allow-unit-mismatch, one line each
 
 
 def plan_system(args, folders) -> SystemPlan:
@@ -410,9 +411,9 @@ def plan_system(args, folders) -> SystemPlan:
     if source.form == "default":
         args.application.check_default_system(args, system, variables, start_values)
     system = qualified_system(with_events(system, events, time_events, hints), variables)
-    check_system(system, variables, unit_definitions(descriptions), args.allow_unit_mismatch)
+    mismatches = check_system(system, variables, unit_definitions(descriptions), args.allow_unit_mismatch)
     experiment = _experiment(args, source, descriptions)
-    return SystemPlan(system, descriptions, variables, source.form, start_values, experiment)
+    return SystemPlan(system, descriptions, variables, source.form, start_values, experiment, mismatches)
 
 
 def _plan(args, folders) -> _Plan:

@@ -311,6 +311,8 @@ def run_generic_sweep_cli(args, parser) -> int:
             parser.error(str(error))
         if planned.experiment:
             print(planned.experiment, file=sys.stderr)
+        for mismatch in planned.unit_mismatches:  # (the scenarios run with warnings ignored)
+            print(f"warning: {mismatch}", file=sys.stderr)
         units, integers = _units(planned.variables, measure)
         title = args.title if args.title is not None else default_title(label, len(values), settings)
         return run_sweep(args, parser, source, settings, values, measure,

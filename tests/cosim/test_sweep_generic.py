@@ -104,3 +104,18 @@ def test_bad_outcomes_and_names_are_usage_errors(c_fmus, tmp_path, args, needle)
     assert done.returncode == 2, done.stderr
     assert needle in done.stderr.splitlines()[-1], done.stderr
     assert not (tmp_path / "t.csv").exists()
+
+
+def test_a_sweeps_connections_are_checked_before_it_runs(tmp_path):
+    from harness.scenario import CONTROLLER_FMU, PLANT_FMU
+
+    system = ["--fmu", f"plant={PLANT_FMU}", "--fmu", f"controller={CONTROLLER_FMU}", "--connect", "plant.x1",
+              "controller.Fc", "--vary", "plant.k", "100,101", "--stop-time", "0.05", "--outcome", "final:plant.x1",
+              "--no-map", "--output", str(tmp_path / "u.csv")]
+    refused = run(*system, cwd=tmp_path)
+    assert refused.returncode == 2 and "plant.x1 is in m and controller.Fc in N" in refused.stderr.splitlines()[-1]
+    assert not (tmp_path / "u.csv").exists()
+    allowed = run(*system, "--allow-unit-mismatch", cwd=tmp_path)
+    assert allowed.returncode == 0, allowed.stderr
+    assert ("warning: connection plant.x1 -> controller.Fc: units differ, plant.x1 is in m and controller.Fc in N "
+            "(nothing is converted)") in allowed.stderr.splitlines()
