@@ -29,13 +29,15 @@ from harness.cosim.cli_util import (
 )
 from harness.cosim.connections import unit_of
 from harness.cosim.experiment import ExperimentError, choose, describe, fmu_settings
+from harness.cosim.instances.integrators import DEFAULT_RELATIVE_TOLERANCE, METHODS, IntegratorOptions
 from harness.cosim.master import MAX_STEPS, Master, MasterError, StartValueError, System, settable
 from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path
 from harness.cosim.progress import ProgressLine
-from harness.cosim.results_io import column_types, column_units, write_csv, write_stats_json
+from harness.cosim.results_io import column_types, column_units, instances_document, write_csv, write_stats_json
 from harness.cosim.system_cli import (
     EVENT_SYNTAX,
     SpecError,
+    check_interfaces,
     check_system,
     close_hint,
     is_output,
@@ -49,7 +51,9 @@ from harness.cosim.system_cli import (
     qualify,
     unit_definitions,
     with_events,
+    with_interfaces,
 )
+from harness.cosim.variables import family
 
 MAX_EVENT_LINES = 20  # events listed one a line by the generic summary
 
@@ -144,6 +148,15 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--tolerance", type=positive_float, action=Once, default=1e-10,
                         help="event-time tolerance, smaller than the step (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
+    parser.add_argument("--model-exchange", action="append", default=[], metavar="NAME",
+                        help="run instance NAME through its FMU's Model Exchange interface, integrated by the master "
+                             "(repeatable; default: Co-Simulation where the FMU has it, else Model Exchange)")
+    parser.add_argument("--integrator", choices=METHODS, action=Once, default="cvode",
+                        help="the ODE solver of Model Exchange instances: cvode (SUNDIALS CVODE, BDF) or scipy "
+                             "(solve_ivp, DOP853); both locate the FMUs' event indicators (default cvode)")
+    parser.add_argument("--relative-tolerance", type=positive_float, action=Once, metavar="RTOL",
+                        help="relative tolerance of that solver (default: the FMU's DefaultExperiment tolerance, "
+                             f"else {DEFAULT_RELATIVE_TOLERANCE:g})")
     parser.add_argument("--max-steps", type=positive_int, action=Once, default=MAX_STEPS, metavar="N",
                         help=f"refuse a run that takes more communication steps (default {MAX_STEPS})")
     parser.add_argument("--timeout", type=positive_float, action=Once, metavar="SECONDS",
@@ -260,7 +273,8 @@ def _selected(values, columns: list[str] | None):
 def _write_result(path: Path, values, plan: _Plan) -> None:
     """The CSV and, beside it, its units and types (``<name>.units.json``)."""
     values = _selected(values, plan.columns)
-    write_csv(path, values, units=column_units(values, plan.system), types=column_types(values, plan.system))
+    write_csv(path, values, units=column_units(values, plan.system), types=column_types(values, plan.system),
+              instances=instances_document(plan.system))
 
 
 def _write_partial(args, result, plan: _Plan) -> str:
@@ -408,6 +422,8 @@ def plan_system(args, folders) -> SystemPlan:
     variables = model_variables(skeleton, descriptions)
     start_values, texts = _qualified_start_values(args, variables)
     system = _texts_as_given(source.build(start_values) if start_values else skeleton, variables, texts)
+    system = with_interfaces(system, args.model_exchange)
+    check_interfaces(system)
     if source.form == "default":
         args.application.check_default_system(args, system, variables, start_values)
     system = qualified_system(with_events(system, events, time_events, hints), variables)
@@ -437,11 +453,12 @@ def _plan(args, folders) -> _Plan:
     note = (f"note: the FMUs lack {', '.join(lacking)}: a generic summary and figure instead of the "
             "application's") if lacking and planned.form == "default" else None
     real_outputs = [f"{instance}.{v.name}" for instance, declared in variables.items()
-                    for v in declared.values() if v.causality == "output" and v.type == "Real"]
+                    for v in declared.values() if v.causality == "output" and family(v.type) == "real"
+                    and not v.dimensions]
     units = {f"{instance}.{v.name}": unit_of(v) for instance, declared in variables.items()
              for v in declared.values() if v.causality == "output"}
     integers = frozenset(f"{instance}.{v.name}" for instance, declared in variables.items()
-                         for v in declared.values() if v.causality == "output" and v.type in ("Integer", "Enumeration"))
+                         for v in declared.values() if v.causality == "output" and family(v.type) == "integer")
     return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note,
                  planned.experiment, units, integers)
 
@@ -453,7 +470,8 @@ def _run(args, parser, signals, folders) -> int:
         system = plan.system
         progress = ProgressLine(args.start_time, args.stop_time) if sys.stderr.isatty() else None
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
-                        timeout=args.timeout, max_steps=args.max_steps, progress=progress)
+                        timeout=args.timeout, max_steps=args.max_steps, progress=progress,
+                        integrator=IntegratorOptions(args.integrator, args.relative_tolerance))
         master.check_run(args.start_time, args.stop_time)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
@@ -557,6 +575,9 @@ def _write_outputs(args, result, plan: _Plan, master) -> None:
         for line in args.application.summary(values):
             print(f"  {line}")
     print(f"  doStep calls: {stats.do_step_calls}; rollbacks: {stats.rollbacks}")
+    if stats.derivative_calls:
+        print(f"  Model Exchange, integrated by the master ({args.integrator}): derivative evaluations "
+              f"{stats.derivative_calls}")
     if not plan.own:
         kinds = [event.kind for event in stats.events]
         print(f"  events: {kinds.count('state')} state, {kinds.count('time')} time")

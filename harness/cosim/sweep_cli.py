@@ -179,6 +179,8 @@ def register_cli(subparsers) -> None:
                         help="a connection instance.output instance.input (repeat for each)")
     system.add_argument("--convert", nargs=2, action="append", default=[], metavar=("SRC", "DST"),
                         help="a connection that converts exactly (Integer into Real, ...)")
+    system.add_argument("--model-exchange", action="append", default=[], metavar="NAME",
+                        help="run instance NAME through its FMU's Model Exchange interface (repeatable)")
     system.add_argument("--allow-unit-mismatch", action="store_true",
                         help="run connections between different units (nothing is converted)")
     system.add_argument("--ssp", type=Path, action=Once, metavar="FILE", help="take the system from an SSP file")
