@@ -32,6 +32,7 @@ no location, like the masters this one is compared with.
 from __future__ import annotations
 
 import math
+import sys
 import time
 import warnings
 
@@ -126,7 +127,8 @@ class Master(Watchdog):
 
     def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False,
                  profile: bool = False, timeout: float | None = None, max_steps: int = MAX_STEPS,
-                 on_hang=None, integrator: IntegratorOptions | None = None, progress=None):
+                 on_hang=None, integrator: IntegratorOptions | None = None, allow_nan: bool = False,
+                 progress=None):
         if not (math.isfinite(step) and step > 0):
             raise ValueError(f"step = {step!r}; allowed: a finite communication step > 0 s")
         if not (math.isfinite(tolerance) and tolerance > 0):
@@ -147,6 +149,7 @@ class Master(Watchdog):
         self.max_steps = max_steps
         self.on_hang = on_hang
         self.integrator = integrator if integrator is not None else IntegratorOptions()
+        self.allow_nan = allow_nan  # False: an output that is NaN stops the run, naming it
         self.progress = progress  # progress(t): called after every communication step (e.g. a progress bar)
         self.slaves: dict[str, FmuInstance] = {}
         self.rows: list[tuple] = []
@@ -244,6 +247,10 @@ class Master(Watchdog):
         self._other_reads = [(slave, slave.read_others) for slave in self._slave_list if slave.read_others]
         self._row_parts = [(slave.name, slave.values, len(slave.outputs), slave.array_outputs, slave.row_values)
                            for slave in self._slave_list]
+        columns = [f"{slave.name}.{column}" for slave in self._slave_list for column, _ in slave.columns()]
+        kinds = [variable.type for slave in self._slave_list for _, variable in slave.columns()]
+        self._real_columns = [] if self.allow_nan else [
+            (position + 1, name) for position, (name, kind) in enumerate(zip(columns, kinds)) if family(kind) == "real"]
         self.roll_back = not self.fixed_step and bool(self.indicators)
         if self.roll_back:
             blind = [s.name for s in self.slaves.values() if not s.can_roll_back]
@@ -332,7 +339,10 @@ class Master(Watchdog):
                     if _split(binding.target)[0] == name:
                         source, variable = self._ref(binding.source, "output")
                         target, target_variable = self._ref(binding.target, "input")
-                        target.set(target_variable, source.get(variable))
+                        value = self._call(source, f"reading {binding.source} for the binding to {binding.target}",
+                                           lambda s, variable=variable: s.get(variable))
+                        self._call(target, f"setting {binding.target} from {binding.source}",
+                                   lambda s, name=target_variable, value=value: s.set(name, value))
             self._call(self.slaves[name], "exit initialization mode", lambda s: s.exit_initialization())
 
     # --- the loop -------------------------------------------------------------------------------------
@@ -345,15 +355,18 @@ class Master(Watchdog):
         self.parameters = {}
         self._ended_by = None
         self._activity = None
+        self._loop_done = False  # every step taken: the result is complete whatever happens when closing
+        self._reached = start_time  # the end of the step being taken (for messages)
         self._begin_watch()
         try:
             try:
                 return self._simulate(start_time, stop_time)
             finally:
                 self._end_watch()
-        except _Interrupted:  # delivered outside an FMU call
+        except _Interrupted:  # delivered outside an FMU call, or one interrupted while the instances were closed
             message = self._stop_message or "interrupted"
-            raise MasterError(message, self._result(complete=False, error=message), self._stop_reason) from None
+            raise MasterError(message, self._result(complete=self._loop_done, error=message),
+                              self._stop_reason) from None
 
     def _simulate(self, start_time: float, stop_time: float) -> SimulationResult:
         try:
@@ -372,6 +385,7 @@ class Master(Watchdog):
             except _Terminated as ended:  # a complete result that ends where the FMU ended it
                 self._end_where_terminated(ended)
             self.stats.loop_seconds = time.perf_counter() - started
+            self._loop_done = True
         except StartValueError:
             raise
         except MasterError as error:
@@ -386,8 +400,29 @@ class Master(Watchdog):
                 if self.profile:
                     self.stats.fmu_seconds[slave.name] = slave.fmu_seconds
                     self.stats.fmu_calls[slave.name] = slave.fmu_calls
-                slave.close()
+            self._close_all()
         return self._result(complete=True)
+
+    def _close_all(self) -> None:
+        """fmiTerminate every instance, watched like any FMU call: one that hangs is interrupted by a timeout or a
+        stop (then dropped: no FMI call after it), the others are still closed, and the interruption is raised
+        once all are (the result of a run that took every step stays complete)."""
+        interrupted = None
+        for slave in self.slaves.values():
+            self._enter((slave.name, "fmiTerminate"))
+            try:
+                slave.close()
+            except _Interrupted as error:
+                interrupted = error
+                slave.drop()
+            finally:
+                self._activity = None
+        if interrupted is not None:
+            raise interrupted
+        if self._stop_reason is not None and self._loop_done and sys.exc_info()[0] is None:
+            # a call that PythonFMU ended with an error of its own when it was interrupted: still said
+            message = self._stop_message or f"stopped by {self._stop_reason}"
+            raise MasterError(message, self._result(complete=True, error=message), self._stop_reason)
 
     def _end_where_terminated(self, ended: _Terminated) -> None:
         """The last row where the FMU ended the simulation (its last successful time, with the values read
@@ -669,6 +704,7 @@ class Master(Watchdog):
         there: one stepped before it that went further is set back and stepped again, from ``saved``)."""
         size = h
         done = []
+        self._reached = t + h
         for slave in self._step_order:
             self._activity = (slave.name, "doStep", t, size)
             self._seq += 1
@@ -691,6 +727,7 @@ class Master(Watchdog):
                 self._end_others(t, slave, done, ended.time, ended.how)
             if reached is not None and reached - t < size:
                 size = reached - t
+                self._reached = reached
                 if done:
                     self._step_again(done, t, size, saved, slave)
             done.append(slave)
@@ -772,6 +809,9 @@ class Master(Watchdog):
     def _first_crossing(self, before: list, after: list):
         for (name, _, _, _, direction, is_real), old, new in zip(self._indicator_reads, before, after):
             if old != new:
+                if new != new and not self.allow_nan:  # NaN: no sign, no crossing to locate
+                    raise MasterError(f"event indicator {name} is NaN at t = {self._reached!r} s (allowed: a number, "
+                                      "or allow_nan=True, on the command line --allow-nan)")
                 crossed = events.crossed(old, new, direction, is_real)
                 if crossed:
                     return name, crossed
@@ -818,6 +858,10 @@ class Master(Watchdog):
             else:
                 row.extend(values[:count])
         self.rows.append(tuple(row))
+        for position, name in self._real_columns:
+            if row[position] != row[position]:
+                raise MasterError(f"{name} is NaN at t = {t!r} s (the row is kept; allowed: a number, or "
+                                  "allow_nan=True, on the command line --allow-nan)")
 
     def _result(self, complete: bool, error: str | None = None) -> SimulationResult:
         dtypes = [("time", np.float64)]
@@ -830,13 +874,15 @@ class Master(Watchdog):
                                 getattr(self, "_ended_by", None))
 
     def _parameter_values(self) -> dict[str, float]:
+        """Every scalar parameter and calculated parameter after initialization (watched: an FMU may hang here)."""
         values = {}
         for slave in self.slaves.values():
-            for v in slave.variables.values():
-                if (v.causality in ("parameter", "calculatedParameter") and family(v.type) in ("real", "integer",
-                                                                                                  "boolean")
-                        and not v.dimensions):
-                    values[f"{slave.name}.{v.name}"] = slave.get(v.name)
+            names = [v.name for v in slave.variables.values()
+                     if v.causality in ("parameter", "calculatedParameter")
+                     and family(v.type) in ("real", "integer", "boolean") and not v.dimensions]
+            read = self._call(slave, "reading its parameters after initialization",
+                              lambda s, names=names: {name: s.get(name) for name in names})
+            values.update({f"{slave.name}.{name}": value for name, value in read.items()})
         return values
 
 

@@ -148,6 +148,8 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--tolerance", type=positive_float, action=Once, default=1e-10,
                         help="event-time tolerance, smaller than the step (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
+    parser.add_argument("--allow-nan", action="store_true",
+                        help="go on when an output is NaN (default: the run stops there, naming the output and time)")
     parser.add_argument("--model-exchange", action="append", default=[], metavar="NAME",
                         help="run instance NAME through its FMU's Model Exchange interface, integrated by the master "
                              "(repeatable; default: Co-Simulation where the FMU has it, else Model Exchange)")
@@ -288,6 +290,18 @@ def _write_partial(args, result, plan: _Plan) -> str:
         return f"the results recorded until then could not be written to {partial}: {error}"
     return (f"the results recorded until then (t = {float(result.values['time'][-1])!r} s) are in {partial} "
             "(incomplete)")
+
+
+def _write_kept(args, result, plan: _Plan) -> str:
+    """What a run that failed or was stopped recorded: the CSV itself where every step was taken (an FMU that
+    failed or hung while it was closed), else <output>.incomplete.csv; the line telling the user."""
+    if result is not None and result.complete and len(result.values):
+        try:
+            _write_result(args.output, result.values, plan)
+        except OSError as error:
+            return f"the complete results could not be written to {args.output}: {error}"
+        return f"every step was taken: the results are in {args.output}"
+    return _write_partial(args, result, plan)
 
 
 def run_simulate_cli(args, parser) -> int:
@@ -470,18 +484,20 @@ def _run(args, parser, signals, folders) -> int:
         system = plan.system
         progress = ProgressLine(args.start_time, args.stop_time) if sys.stderr.isatty() else None
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
-                        timeout=args.timeout, max_steps=args.max_steps, progress=progress,
-                        integrator=IntegratorOptions(args.integrator, args.relative_tolerance))
+                        timeout=args.timeout, max_steps=args.max_steps,
+                        integrator=IntegratorOptions(args.integrator, args.relative_tolerance),
+                        allow_nan=args.allow_nan, progress=progress)
         master.check_run(args.start_time, args.stop_time)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
 
     def hang(error: MasterError) -> None:
-        """An FMU call that never returns: write what was recorded, clean up and end the process."""
+        """An FMU call that never returns: write what was recorded (all of it, where the run had finished and an
+        FMU hangs while it is closed), clean up and end the process."""
         code = signals.exit_code if signals is not None and signals.received is not None else 1
         print(f"error: {error}", file=sys.stderr)
         try:
-            print(_write_partial(args, error.result, plan), file=sys.stderr)
+            print(_write_kept(args, error.result, plan), file=sys.stderr)
         finally:
             master.remove_extracted()
             for folder in folders:
@@ -509,7 +525,7 @@ def _run(args, parser, signals, folders) -> int:
         except MasterError as error:
             if args.fmi_logging and error.result is not None:  # the error names the messages worse than OK
                 _print_log(args, error.result.messages)
-            told = _write_partial(args, error.result, plan)
+            told = _write_kept(args, error.result, plan)
             if args.stats_json:
                 write_stats_json(args.stats_json, error.result, master, args.start_time, args.stop_time,
                                  error=str(error))
