@@ -64,10 +64,10 @@ class ApproachAndTouch(simulate_cli.Application):
                                          controller, MODEL_EXCHANGE if args.plant_me else None,
                                          MODEL_EXCHANGE if args.controller_me else None)
 
-    def ssp_system(self, args, path, start_values, extract_to):
-        from harness.scenario_ssp import approach_and_touch_ssp_system
+    def ssp_system(self, args, loaded, start_values):
+        from harness.scenario_ssp import with_strategy
 
-        return approach_and_touch_ssp_system(path, start_values, args.strategy, extract_to=extract_to)
+        return with_strategy(loaded, start_values, args.strategy)
 
     def check_default_system(self, args, system, variables, start_values) -> None:
         missing = [name for name in missing_variables(variables, names_used(system)) if name not in start_values]

@@ -2,7 +2,10 @@
 that FMPy ships: FMUs that are not PythonFMU ones, for the master's tests.  Co-Simulation, and Model Exchange
 where :data:`INTERFACES` says so: ``BouncingBall`` has both (ME: states h, v, event indicator h), ``Ticker`` is
 ME only (time events every ``period``, an event indicator on its input ``u``).  The FMI 3.0 ones are in
-``c_fmus3.py``."""
+``c_fmus3.py``.  Like the Modelica Reference-FMUs, BouncingBall declares units and a DefaultExperiment (0 to 3 s,
+step 0.01 s).
+
+``python tests/c_fmus.py NAME ... [--dest DIR]`` builds them from the command line (the README does)."""
 
 from __future__ import annotations
 
@@ -32,13 +35,14 @@ class Var:
     depends_on: tuple[str, ...] = ()  # outputs, derivatives: the variables they depend on directly
     derivative_of: str | None = None  # a state derivative (Model Exchange): the state's name
     variability: str | None = None  # default: fixed for parameters, continuous for Reals, else discrete
+    unit: str | None = None  # Reals only
 
 
 MODELS: dict[str, list[Var]] = {
-    "BouncingBall": [Var("h", "Real", "output", 0), Var("v", "Real", "output", 1),
-                     Var("g", "Real", "parameter", 2, 9.81), Var("e", "Real", "parameter", 3, 0.7),
-                     Var("der_h", "Real", "local", 4, depends_on=("v",), derivative_of="h"),
-                     Var("der_v", "Real", "local", 5, derivative_of="v"),
+    "BouncingBall": [Var("h", "Real", "output", 0, unit="m"), Var("v", "Real", "output", 1, unit="m/s"),
+                     Var("g", "Real", "parameter", 2, 9.81, unit="m/s2"), Var("e", "Real", "parameter", 3, 0.7),
+                     Var("der_h", "Real", "local", 4, depends_on=("v",), derivative_of="h", unit="m/s"),
+                     Var("der_v", "Real", "local", 5, derivative_of="v", unit="m/s2"),
                      Var("bounces", "Integer", "output", 0)],
     "Counter": [Var("count", "Integer", "output", 0), Var("limit", "Integer", "parameter", 1, 5)],
     "Gain": [Var("u", "Real", "input", 0, 0.0), Var("y", "Real", "output", 1, depends_on=("u",)),
@@ -62,6 +66,11 @@ INTERFACES: dict[str, tuple[str, ...]] = {"BouncingBall": ("CoSimulation", "Mode
 EVENT_INDICATORS = {"BouncingBall": 1, "Ticker": 1}  # Model Exchange models
 
 
+# the DefaultExperiment of a model, as the Reference-FMUs declare one (attribute: value)
+EXPERIMENTS: dict[str, dict[str, float]] = {"BouncingBall": {"startTime": 0.0, "stopTime": 3.0, "stepSize": 0.01}}
+UNITS = {"m": {"m": 1}, "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}}  # their UnitDefinitions
+
+
 def _start(var: Var) -> str:
     if var.start is None:
         return ""
@@ -82,9 +91,10 @@ def model_description(name: str, can_roll_back: bool) -> str:
         initial = ' initial="exact"' if var.causality == "parameter" else ""
         declared = ' declaredType="Mode"' if var.type == "Enumeration" else ""
         derivative = f' derivative="{index[var.derivative_of]}"' if var.derivative_of else ""
+        unit = f' unit="{var.unit}"' if var.unit else ""
         scalars.append(f'    <ScalarVariable name="{var.name}" valueReference="{var.vr}" causality="{var.causality}" '
                        f'variability="{variability}"{initial}>\n'
-                       f"      <{var.type}{declared}{derivative}{_start(var)}/>\n    </ScalarVariable>")
+                       f"      <{var.type}{declared}{unit}{derivative}{_start(var)}/>\n    </ScalarVariable>")
     derivatives = [var for var in variables if var.derivative_of]
     initial_unknowns = "\n".join(f'      <Unknown index="{index[var.name]}"/>'
                                  for var in variables if var.causality == "output" or var in derivatives)
@@ -99,6 +109,13 @@ def model_description(name: str, can_roll_back: bool) -> str:
              '        <Item name="off" value="1"/>\n        <Item name="on" value="2"/>\n'
              '      </Enumeration>\n    </SimpleType>\n  </TypeDefinitions>\n')
     flag = "true" if can_roll_back else "false"
+    used = sorted({var.unit for var in variables if var.unit})
+    base = {unit: " ".join(f"{k}={quoteattr(str(v))}" for k, v in UNITS[unit].items()) for unit in used}
+    units = "".join(f'    <Unit name="{unit}">\n      <BaseUnit {base[unit]}/>\n    </Unit>\n' for unit in used)
+    units = f"  <UnitDefinitions>\n{units}  </UnitDefinitions>\n" if used else ""
+    experiment = EXPERIMENTS.get(name)
+    default = ("  <DefaultExperiment " + " ".join(f'{k}="{v!r}"' for k, v in experiment.items()) + "/>\n"
+               if experiment else "")
     state = f'canGetAndSetFMUstate="{flag}" canSerializeFMUstate="{flag}"'
     indicators = (f' numberOfEventIndicators="{EVENT_INDICATORS.get(name, 0)}"'
                   if "ModelExchange" in interfaces else "")
@@ -109,7 +126,7 @@ def model_description(name: str, can_roll_back: bool) -> str:
         + (f'  <ModelExchange modelIdentifier="{name}" {state}/>\n' if "ModelExchange" in interfaces else "")
         + (f'  <CoSimulation modelIdentifier="{name}" canHandleVariableCommunicationStepSize="true" {state}/>\n'
            if "CoSimulation" in interfaces else "")
-        + (types if any(var.type == "Enumeration" for var in variables) else "")
+        + units + (types if any(var.type == "Enumeration" for var in variables) else "") + default
         + "  <ModelVariables>\n" + "\n".join(scalars) + "\n  </ModelVariables>\n"
         "  <ModelStructure>\n    <Outputs>\n" + outputs + "\n    </Outputs>\n"
         + ("    <Derivatives>\n" + unknowns(derivatives) + "\n    </Derivatives>\n" if derivatives else "")
@@ -166,3 +183,18 @@ def bounce_times(stop: float, h0: float = BALL_H0, g: float = BALL_G, e: float =
             break
         t += 2 * v / g
     return times
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python tests/c_fmus.py", description="build C test FMUs of tests/cfmus/")
+    parser.add_argument("names", nargs="+", choices=sorted(MODELS), metavar="NAME",
+                        help=f"one of {', '.join(sorted(MODELS))}")
+    parser.add_argument("--dest", type=Path, default=Path("."), help="the folder for the FMUs (default: here)")
+    options = parser.parse_args()
+    with __import__("tempfile").TemporaryDirectory() as scratch:
+        for model in options.names:
+            built = build(model, Path(scratch))
+            options.dest.mkdir(parents=True, exist_ok=True)
+            print(f"wrote {shutil.move(str(built), options.dest / built.name)}")

@@ -42,6 +42,7 @@ import pythonfmu3  # noqa: F401 - the same for the FMI 3.0 FMUs of pythonfmu3
 from fmpy.fmi1 import FMICallException
 
 from harness.cosim import events, fmu_cache
+from harness.cosim.connections import check_instances as check_connections
 from harness.cosim.exit_guard import release, release_exit_guard  # noqa: F401 - re-exported
 from harness.cosim.fmi_log import FmiLog
 from harness.cosim.instances import FmuInstance, InstanceError, open_instance
@@ -127,7 +128,7 @@ class Master(Watchdog):
     def __init__(self, system: System, step: float = 1e-2, tolerance: float = 1e-10, fixed_step: bool = False,
                  profile: bool = False, timeout: float | None = None, max_steps: int = MAX_STEPS,
                  on_hang=None, integrator: IntegratorOptions | None = None, allow_nan: bool = False,
-                 reuse_instances: bool = True):
+                 reuse_instances: bool = True, progress=None):
         if not (math.isfinite(step) and step > 0):
             raise ValueError(f"step = {step!r}; allowed: a finite communication step > 0 s")
         if not (math.isfinite(tolerance) and tolerance > 0):
@@ -150,6 +151,7 @@ class Master(Watchdog):
         self.integrator = integrator if integrator is not None else IntegratorOptions()
         self.allow_nan = allow_nan  # False: an output that is NaN stops the run, naming it
         self.reuse_instances = reuse_instances  # False: fresh instances, freed after the run (fmu_cache)
+        self.progress = progress  # progress(t): called after every communication step (e.g. a progress bar)
         self.slaves: dict[str, FmuInstance] = {}
         self.rows: list[tuple] = []
         self._init_watch()
@@ -204,6 +206,7 @@ class Master(Watchdog):
         """Resolve every name of the system once: what is connected, watched and recorded, in which order."""
         self.connections = [(self._ref(c.source, "output"), self._ref(c.target, "input"))
                             for c in self.system.connections]
+        check_connections(self.system.connections, self.slaves)  # one source per input, types, units
         self.indicators = [(self._ref(i.variable, "output"), i) for i in self.system.indicators]
         self.time_sources = [self._ref(name, "output") for name in self.system.time_events]
         self.exchange_order = self._feedthrough_order()
@@ -533,6 +536,8 @@ class Master(Watchdog):
             if crossing is not None:
                 self._settle_on_new_side(indicator_values, crossing)
             self._record(t)
+            if self.progress is not None:
+                self.progress(t)
 
     def _add_state_event(self, when: float, crossing: tuple[str, int], repeats: int, kind: str = "state") -> int:
         """Record a state event at ``when`` unless it is the one just recorded (two indicators of one event may
@@ -691,7 +696,8 @@ class Master(Watchdog):
         slave.failed_fatally = getattr(error, "status", None) == 4
         told = [" ".join(str(m).split()) for m in self.log.problems(slave.name)]  # one line
         detail = ("; FMU log: " + " | ".join(told)) if told else " (the FMU logged no message)"
-        return MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {error}{detail}")
+        return MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in {what}: {str(error).rstrip('.')}"
+                           f"{detail}")
 
     def _step_all(self, t: float, h: float, saved: list | None = None) -> float:
         """Step every instance from ``t`` by ``h``, those that may stop at an event of their own first; returns
