@@ -595,8 +595,9 @@ def give_back_module_dict_reference(module_name: str) -> None:
 
 
 def _drop_repeated_path(entry: str) -> None:
-    """PythonFMU puts the resources folder in front of ``sys.path`` at every fmi2Instantiate; keep one."""
-    if sys.path and sys.path[0] == entry:
-        later = [i for i, p in enumerate(sys.path) if p == entry and i > 0]
-        for i in reversed(later):
-            del sys.path[i]
+    """PythonFMU puts the resources folder in front of ``sys.path`` at every fmi2Instantiate, where a file of it
+    named like a host module (a ``numpy.py``) would shadow that module for every later import of the process and
+    of the processes it spawns (multiprocessing hands them its ``sys.path``): once the slave's module is imported,
+    the folder goes to the end of ``sys.path``, once."""
+    if entry in sys.path:
+        sys.path[:] = [p for p in sys.path if p != entry] + [entry]
