@@ -8,7 +8,7 @@ connection into ``controller.Fc``: the controller's detection.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 from harness.cosim.master import System
 from harness.cosim.sweep import SystemSource
@@ -34,7 +34,8 @@ class ApproachAndTouchSource:
                                          self.plant_fmu or PLANT_FMU, self.controller_fmu or CONTROLLER_FMU)
 
     def describe(self) -> dict:
-        return {"kind": "approach-and-touch", **asdict(self)}
+        """What identifies the source besides its system's content (``sweep.system_identity``): no paths."""
+        return {"kind": "approach-and-touch", "strategy": self.strategy, "start_values": self.start_values}
 
 
 @dataclass(frozen=True)

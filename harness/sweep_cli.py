@@ -23,7 +23,6 @@ from harness.cosim.sweep import (
     Settings,
     SweepSpecError,
     check_names,
-    default_context,
     latency_input_of,
     nominal_value,
     parse_sample,
@@ -33,6 +32,7 @@ from harness.cosim.sweep import (
     sweep,
     write_parquet,
 )
+from harness.cosim.sweep_workers import default_context
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU
 from harness.scenario_sweep import ApproachAndTouchSource, ApproachAndTouchSystemSource
 

@@ -56,8 +56,8 @@ def _start(var: Var) -> str:
     return f" start={quoteattr(text)}"
 
 
-def model_description(name: str, can_roll_back: bool) -> str:
-    variables = MODELS[name]
+def model_description(name: str, can_roll_back: bool, variables: list[Var] | None = None) -> str:
+    variables = MODELS[name] if variables is None else variables
     index = {var.name: position for position, var in enumerate(variables, start=1)}
     scalars = []
     for var in variables:
@@ -102,8 +102,12 @@ def compiler() -> str | None:
     return shutil.which("cc") or shutil.which("gcc")
 
 
-def build(name: str, dest: Path, can_roll_back: bool = True) -> Path:
-    """Compile ``tests/cfmus/<name>.c`` and package it as ``dest/<name>.fmu`` (or ``<name>NoRollback.fmu``)."""
+def build(name: str, dest: Path, can_roll_back: bool = True, code: str | None = None,
+          variables: list[Var] | None = None) -> Path:
+    """Compile ``tests/cfmus/<name>.c`` and package it as ``dest/<name>.fmu`` (or ``<name>NoRollback.fmu``).
+
+    ``code`` and ``variables``: a model of the test's own (its C text, which includes ``fmu_frame.c``, and its
+    variables) instead of one of ``MODELS``; the source is written into ``dest``."""
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler (cc or gcc) on PATH: install gcc to build the C test FMUs")
@@ -111,10 +115,14 @@ def build(name: str, dest: Path, can_roll_back: bool = True) -> Path:
     binaries = folder / "binaries" / platform_folder()
     binaries.mkdir(parents=True, exist_ok=True)
     library = binaries / f"{name}.so"
+    source = SOURCES / f"{name}.c"
+    if code is not None:
+        source = dest / f"{name}.c"
+        source.write_text(code)
     subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Werror", f"-I{HEADERS}", f"-I{SOURCES}",
-                    f"-DCAN_ROLL_BACK={int(can_roll_back)}", "-o", str(library), str(SOURCES / f"{name}.c"), "-lm"],
+                    f"-DCAN_ROLL_BACK={int(can_roll_back)}", "-o", str(library), str(source), "-lm"],
                    check=True, capture_output=True, text=True)
-    (folder / "modelDescription.xml").write_text(model_description(name, can_roll_back))
+    (folder / "modelDescription.xml").write_text(model_description(name, can_roll_back, variables))
     fmu = dest / f"{folder.name}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.write(folder / "modelDescription.xml", "modelDescription.xml")

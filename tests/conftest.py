@@ -51,6 +51,14 @@ def c_fmus(tmp_path_factory) -> dict[str, Path]:
     return fmus
 
 
+@pytest.fixture(scope="session")
+def crash_fmu(c_fmus, tmp_path_factory) -> Path:
+    """A C FMU whose doStep segfaults when its parameter k is negative (tests/sweep_crash.py)."""
+    from sweep_crash import build_crash_fmu
+
+    return build_crash_fmu(tmp_path_factory.mktemp("crash-fmu"))
+
+
 _exit_status = 0
 
 

@@ -17,25 +17,23 @@ from __future__ import annotations
 
 import csv
 import difflib
+import functools
 import hashlib
 import itertools
 import json
 import math
-import multiprocessing
-import os
 import re
-import signal
 import time
 import warnings
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from harness.cosim.master import Master, MasterError, System
+from harness.cosim.outputs import atomic_path, write_text
+from harness.cosim.sweep_workers import Chunk, ChunkResult, run_in_child, run_local
 
 # name: (type, meaning)
 MASTER_OPTIONS: dict[str, tuple[type, str]] = {
@@ -53,6 +51,10 @@ SAMPLERS = ("sobol", "lhs", "halton", "random")
 
 class SweepSpecError(ValueError):
     """A bad description of what varies; the message names the bad text and what is allowed."""
+
+
+class SweepRunError(RuntimeError):
+    """A sweep that cannot run where it was sent (an unreachable Dask scheduler); one line."""
 
 
 # --- what varies ------------------------------------------------------------------------------------------
@@ -257,7 +259,8 @@ class SystemSource:
         return with_start_values(self.base, {**self.start_values, **start_values})
 
     def describe(self) -> dict:
-        return {"kind": "system", "label": self.label, "start_values": self.start_values}
+        """What identifies the source besides its system's content (``system_identity``): no paths."""
+        return {"kind": "system", "start_values": self.start_values}
 
 
 @dataclass(frozen=True)
@@ -317,125 +320,64 @@ def run_scenario(source, settings: Settings, index: int, values: dict, measure) 
 
 # --- chunks, workers --------------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
-class Chunk:
-    number: int
-    scenarios: tuple  # ((index, values), ...)
-    source: object
-    settings: Settings
-    measure: Callable
+def scenario_row(source, settings: Settings, measure, item: tuple[int, dict]) -> dict:
+    """``run_scenario`` of one ``(index, values)`` item: the ``work`` of a chunk."""
+    index, values = item
+    return run_scenario(source, settings, index, values, measure)
 
 
-@dataclass
-class ChunkResult:
-    number: int
-    rows: list
-    pid: int
-    rss_bytes: int  # the worker's resident memory after the chunk
-    cpu_seconds: float = 0.0  # CPU time of the worker process over the chunk
-
-
-def _resident_bytes() -> int:
-    try:
-        with open("/proc/self/statm") as statm:
-            return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-    except (OSError, ValueError):
-        import resource
-
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-
-
-def run_chunk(chunk: Chunk) -> ChunkResult:
-    """Run a chunk's scenarios one after another in this process (a pool or Dask worker)."""
-    cpu = time.process_time()
-    rows = [run_scenario(chunk.source, chunk.settings, index, values, chunk.measure)
-            for index, values in chunk.scenarios]
-    return ChunkResult(chunk.number, rows, os.getpid(), _resident_bytes(), time.process_time() - cpu)
-
-
-def _ignore_interrupts() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the parent; it keeps the table
-
-
-def default_context() -> str:
-    return "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-
-
-def _failed_rows(chunk: Chunk, message: str) -> list[dict]:
-    return [{"scenario": index, **values, **{name: None for name in chunk.measure.columns}, "do_steps": None,
-             "status": "failed", "message": message, "wall_time": None} for index, values in chunk.scenarios]
-
-
-def run_local(chunks: list[Chunk], workers: int, on_result, context: str | None = None,
-              on_start=None) -> None:
-    """Run the chunks on a process pool; when a worker dies the pool is rebuilt and the unfinished chunks
-    run again (a chunk that was running twice when a pool broke runs scenario by scenario, and a scenario
-    that was running three times is recorded as failed)."""
-    ctx = multiprocessing.get_context(context or default_context())
-    pending = {c.number: c for c in chunks}
-    attempts: dict[int, int] = {}
-    next_number = max(pending, default=0) + 1
-    while pending:
-        pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_interrupts)
-        try:
-            futures = {pool.submit(run_chunk, c): c for c in pending.values()}
-            if on_start is not None:
-                on_start(pool)
-            for future in as_completed(futures):
-                result = future.result()
-                del pending[futures[future].number]
-                on_result(result)
-        except BrokenProcessPool:
-            for future, c in futures.items():  # results that arrived before the break
-                if c.number in pending and future.done() and not future.cancelled() and future.exception() is None:
-                    del pending[c.number]
-                    on_result(future.result())
-            for number in list(pending):
-                c = pending[number]
-                attempts[number] = attempts.get(number, 0) + 1
-                if attempts[number] < 2:
-                    continue
-                del pending[number]
-                if len(c.scenarios) > 1:
-                    for scenario in c.scenarios:
-                        pending[next_number] = Chunk(next_number, (scenario,), c.source, c.settings, c.measure)
-                        attempts[next_number] = 1
-                        next_number += 1
-                elif attempts[number] >= 3:
-                    on_result(ChunkResult(number, _failed_rows(c, "the worker process died running it"), 0, 0))
-                else:
-                    pending[number] = c
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
-
-
-def run_dask(chunks: list[Chunk], scheduler: str, on_result, key_prefix: str = "sweep") -> None:
-    """Run the chunks on a Dask distributed cluster.  The scheduler re-runs the tasks of a worker that dies
-    (up to ``distributed.scheduler.allowed-failures`` times); a chunk that still cannot finish is recorded
-    as failed.  Workers need this project importable and the FMU files at the same paths."""
-    from distributed import Client
-    from distributed import as_completed as dask_completed
-
-    with Client(scheduler, timeout="30s") as client:
-        futures = {client.submit(run_chunk, c, key=f"{key_prefix}-{c.number}", pure=False): c for c in chunks}
-        for future in dask_completed(list(futures)):
-            chunk = futures[future]
-            try:
-                result = future.result()
-            except Exception as error:  # noqa: BLE001 - KilledWorker and the like: recorded, the sweep goes on
-                result = ChunkResult(chunk.number, _failed_rows(chunk, f"{type(error).__name__}: {error}"), 0, 0)
-            on_result(result)
-            future.release()
+def failed_row(measure_columns: dict, item: tuple[int, dict], message: str) -> dict:
+    """The row of a scenario that could not run (its worker process died on it twice)."""
+    index, values = item
+    return {"scenario": index, **values, **{name: None for name in measure_columns}, "do_steps": None,
+            "status": "failed", "message": message, "wall_time": None}
 
 
 def make_chunks(scenarios: list[tuple[int, dict]], size: int, source, settings, measure) -> list[Chunk]:
-    return [Chunk(n, tuple(scenarios[i:i + size]), source, settings, measure)
-            for n, i in enumerate(range(0, len(scenarios), size))]
+    work = functools.partial(scenario_row, source, settings, measure)
+    failed = functools.partial(failed_row, dict(measure.columns))
+    return [Chunk(n, tuple(scenarios[i:i + size]), work, failed) for n, i in enumerate(range(0, len(scenarios), size))]
 
 
 def default_chunk_size(count: int, workers: int) -> int:
     """About 8 chunks per worker (so the last ones balance out), at most 50 scenarios each."""
     return max(1, min(50, math.ceil(count / (8 * max(1, workers)))))
+
+
+def connect(scheduler: str):
+    """A Dask ``Client`` of ``scheduler`` (its connect timeout: Dask's ``distributed.comm.timeouts.connect``,
+    30 s unless configured); a bad address is a ``SweepSpecError``, an unreachable one a ``SweepRunError``."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SweepRunError("--scheduler needs Dask: pip install -e '.[dask]'") from None
+    try:
+        return Client(scheduler)
+    except ValueError as error:
+        raise SweepSpecError(f"--scheduler {scheduler!r}: {error}; allowed: an address such as "
+                             "tcp://127.0.0.1:8786") from None
+    except (OSError, TimeoutError) as error:
+        raise SweepRunError(f"cannot reach the Dask scheduler {scheduler}: {error}") from None
+
+
+def run_dask(chunks: list[Chunk], client, on_result, key_prefix: str = "sweep") -> None:
+    """Run the chunks on a Dask cluster (``client``).  Each task runs its chunk in a child process of the Dask
+    worker (``sweep_workers.run_in_child``), so a scenario that crashes its process fails alone and the Dask
+    worker lives on.  The scheduler re-runs the tasks of a Dask worker that dies (up to
+    ``distributed.scheduler.allowed-failures`` times); a chunk that still cannot finish is recorded as failed.
+    Workers need this project importable and the FMU files at the same paths."""
+    from distributed import as_completed as dask_completed
+
+    futures = {client.submit(run_in_child, c, key=f"{key_prefix}-{c.number}", pure=False): c for c in chunks}
+    for future in dask_completed(list(futures)):
+        chunk = futures[future]
+        try:
+            result = future.result()
+        except Exception as error:  # noqa: BLE001 - KilledWorker and the like: recorded, the sweep goes on
+            rows = [chunk.failed(item, f"{type(error).__name__}: {error}") for item in chunk.items]
+            result = ChunkResult(chunk.number, rows, 0, 0)
+        on_result(result)
+        future.release()
 
 
 # --- the table --------------------------------------------------------------------------------------------
@@ -449,57 +391,118 @@ def _format(value) -> str:
 
 
 def _parse(text: str, kind: type):
+    """A field as written by ``_format``; ``ValueError`` for anything else."""
     if text == "":
         return None if kind is not str else ""
     if kind is bool:
+        if text not in ("True", "False"):
+            raise ValueError(f"{text!r} is not True or False")
         return text == "True"
     if kind is int:
+        if not re.fullmatch(r"[-+]?\d+", text):
+            raise ValueError(f"{text!r} is not a whole number")
         return int(text)
     if kind is float:
-        return float(text)
+        try:
+            return float(text)
+        except ValueError:
+            raise ValueError(f"{text!r} is not a number") from None
     return text
 
 
-class Table:
-    """The outcome table as a CSV file, appended to as chunks finish; a JSON file beside it names the sweep
-    (``fingerprint``) so that ``resume`` refuses a table written by another sweep."""
+def incomplete_path(path: Path) -> Path:
+    """Where a sweep writes its table until it is done: ``NAME.incomplete.csv`` beside ``NAME.csv``."""
+    path = Path(path)
+    return path.with_name(path.stem + ".incomplete.csv")
 
-    def __init__(self, path: Path, columns: dict[str, type], fingerprint: str, resume: bool):
+
+def meta_path(path: Path) -> Path:
+    """The file beside a table that names its sweep: ``NAME.csv.sweep.json``."""
+    path = Path(path)
+    return path.with_name(path.name + ".sweep.json")
+
+
+class Table:
+    """The outcome table, written as chunks finish to ``NAME.incomplete.csv`` beside ``path``; ``finish``
+    renames it (in scenario order) onto ``path``.  Until then ``path`` keeps what it held: a sweep that fails
+    or is stopped loses no earlier table.  A JSON file beside each table names its sweep (``fingerprint``);
+    ``resume`` continues from the incomplete table if there is one, else from ``path``, and refuses a table
+    of another sweep or rows that are not this sweep's (``values``: the scenarios)."""
+
+    def __init__(self, path: Path, columns: dict[str, type], fingerprint: str, resume: bool,
+                 values: list[dict] | None = None):
         self.path = Path(path)
         self.columns = columns
-        self.meta_path = self.path.with_name(self.path.name + ".sweep.json")
+        self.fingerprint = fingerprint
+        self.partial = incomplete_path(self.path)
         self.rows: dict[int, dict] = {}
+        if resume:
+            for candidate in (self.partial, self.path):
+                if candidate.exists():
+                    self._read_existing(candidate, values)
+                    break
+        meta = {"fingerprint": fingerprint, "columns": list(columns)}
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        if resume and self.path.exists():
-            self._read_existing(fingerprint)
-        else:
-            self.meta_path.write_text(json.dumps({"fingerprint": fingerprint, "columns": list(columns)}, indent=1))
-            with open(self.path, "w", newline="") as out:
-                csv.writer(out).writerow(list(columns))
-        self._file = open(self.path, "a", newline="")
+        write_text(meta_path(self.partial), json.dumps(meta, indent=1))
+        with atomic_path(self.partial) as temporary:  # the rows kept, in a new incomplete table
+            with open(temporary, "w", newline="", encoding="utf-8") as out:
+                self._write_rows(out)
+        self._file = open(self.partial, "a", newline="", encoding="utf-8")
         self._writer = csv.writer(self._file)
 
-    def _read_existing(self, fingerprint: str) -> None:
+    def _write_rows(self, out) -> None:
+        writer = csv.writer(out)
+        writer.writerow(list(self.columns))
+        for index in sorted(self.rows):
+            writer.writerow([_format(self.rows[index].get(name)) for name in self.columns])
+
+    @staticmethod
+    def _refuse(where: str, text: str) -> SweepSpecError:
+        return SweepSpecError(f"--resume: {where} {text}; drop --resume to start again, or choose another --output")
+
+    def _read_existing(self, path: Path, values: list[dict] | None) -> None:
         try:
-            meta = json.loads(self.meta_path.read_text())
+            meta = json.loads(meta_path(path).read_text(encoding="utf-8"))
         except (OSError, ValueError):
-            raise SweepSpecError(f"--resume: {self.meta_path} is missing or unreadable, so {self.path} cannot be "
+            raise SweepSpecError(f"--resume: {meta_path(path)} is missing or unreadable, so {path} cannot be "
                                  "matched to this sweep; drop --resume to start again") from None
-        if meta.get("fingerprint") != fingerprint:
-            raise SweepSpecError(f"--resume: {self.path} was written by a different sweep (other values, "
-                                 "settings or system); drop --resume or choose another --output")
-        raw = self.path.read_bytes()
+        if not isinstance(meta, dict) or meta.get("fingerprint") != self.fingerprint:
+            raise self._refuse(str(path), "was written by a different sweep (other values, settings, FMU "
+                                          "contents or system)")
+        raw = path.read_bytes()
         complete = raw[:raw.rfind(b"\n") + 1]  # a row cut off by an interruption is run again
-        if len(complete) != len(raw):
-            with open(self.path, "r+b") as out:
-                out.truncate(len(complete))
-        lines = list(csv.reader(complete.decode().splitlines(keepends=True)))
+        try:
+            text = complete.decode("utf-8")
+        except UnicodeDecodeError as error:
+            raise self._refuse(str(path), f"is not UTF-8 text (byte 0x{complete[error.start]:02x} at offset "
+                                          f"{error.start}): the table is damaged") from None
+        try:
+            lines = list(csv.reader(text.splitlines(keepends=True)))
+        except csv.Error as error:
+            raise self._refuse(str(path), f"is not a readable CSV table ({error})") from None
         if not lines or lines[0] != list(self.columns):
-            raise SweepSpecError(f"--resume: the columns of {self.path} are not this sweep's")
-        for fields in lines[1:]:
-            if len(fields) == len(self.columns):
-                row = {name: _parse(text, kind) for (name, kind), text in zip(self.columns.items(), fields)}
-                self.rows[row["scenario"]] = row
+            raise self._refuse(str(path), "has other columns than this sweep's")
+        varied = [name for name in self.columns if values and name in values[0]]
+        for number, fields in enumerate(lines[1:], start=2):
+            where = f"{path}, line {number}:"
+            if len(fields) != len(self.columns):
+                raise self._refuse(where, f"{len(fields)} fields, not {len(self.columns)}: the table is damaged")
+            row = {}
+            for (name, kind), field_text in zip(self.columns.items(), fields):
+                try:
+                    row[name] = _parse(field_text, kind)
+                except ValueError as error:
+                    raise self._refuse(where, f"column {name!r}: {error}: the table is damaged") from None
+            index = row["scenario"]
+            if values is not None:
+                if index is None or not 0 <= index < len(values):
+                    raise self._refuse(where, f"scenario {index!r} is not one of this sweep's (0 to "
+                                              f"{len(values) - 1})")
+                for name in varied:
+                    if row[name] != values[index][name]:
+                        raise self._refuse(where, f"scenario {index} has {name} = {row[name]!r}, but this sweep's "
+                                                  f"scenario {index} has {name} = {values[index][name]!r}")
+            self.rows[index] = row
 
     def add(self, rows: list[dict]) -> None:
         for row in rows:
@@ -508,15 +511,16 @@ class Table:
         self._file.flush()
 
     def finish(self) -> None:
-        """Rewrite the table in scenario order (atomically) and close it."""
+        """The table in scenario order onto ``path`` (atomically), its JSON beside it; the incomplete one
+        removed."""
         self._file.close()
-        partial = self.path.with_name(self.path.name + ".tmp")
-        with open(partial, "w", newline="") as out:
-            writer = csv.writer(out)
-            writer.writerow(list(self.columns))
-            for index in sorted(self.rows):
-                writer.writerow([_format(self.rows[index].get(name)) for name in self.columns])
-        os.replace(partial, self.path)
+        with atomic_path(self.path) as temporary:
+            with open(temporary, "w", newline="", encoding="utf-8") as out:
+                self._write_rows(out)
+        write_text(meta_path(self.path), json.dumps({"fingerprint": self.fingerprint,
+                                                     "columns": list(self.columns)}, indent=1))
+        self.partial.unlink(missing_ok=True)
+        meta_path(self.partial).unlink(missing_ok=True)
 
     def close(self) -> None:
         if not self._file.closed:
@@ -549,7 +553,9 @@ def write_parquet(result: SweepResult, path: Path) -> bool:
         import pyarrow.parquet as pq
     except ImportError:
         return False
-    pq.write_table(pa.table({name: [row.get(name) for row in result.rows] for name in result.columns}), str(path))
+    table = pa.table({name: [row.get(name) for row in result.rows] for name in result.columns})
+    with atomic_path(path) as temporary:
+        pq.write_table(table, str(temporary))
     return True
 
 
@@ -607,11 +613,31 @@ def nominal_value(source, settings: Settings, name: str) -> float:
 
 # --- the sweep --------------------------------------------------------------------------------------------
 
+def file_sha256(path: Path | str) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while block := handle.read(1 << 20):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def system_identity(system: System) -> dict:
+    """What a system is, by content: each instance's FMU by its SHA-256 (not its path), its start values, and
+    the connections, events and bindings."""
+    return {"instances": [{"name": i.name, "fmu_sha256": file_sha256(i.fmu), "start_values": i.start_values}
+                          for i in system.instances],
+            "connections": [asdict(c) for c in system.connections],
+            "indicators": [asdict(i) for i in system.indicators], "time_events": list(system.time_events),
+            "event_hints": list(system.event_hints), "bindings": [asdict(b) for b in system.bindings]}
+
+
 def fingerprint(source, settings: Settings, values: list[dict], measure) -> str:
-    """What identifies a sweep's table (``resume`` refuses a table of another): the latency input resolved, so
-    that naming the source's default or leaving it to the source is the same sweep."""
+    """What identifies a sweep's table (``resume`` refuses a table of another): the source (its system by
+    content, ``system_identity``), the settings with the latency input resolved (so that naming the source's
+    default or leaving it to the source is the same sweep), the scenarios and the measure."""
     settings = replace(settings, latency_input=latency_input_of(source, settings))
-    text = json.dumps({"source": source.describe(), "settings": asdict(settings), "values": values,
+    text = json.dumps({"source": source.describe(), "system": system_identity(source.system({}, None)),
+                       "settings": asdict(settings), "values": values,
                        "measure": f"{measure.__module__}.{measure.__qualname__}"}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -621,11 +647,14 @@ def sweep(source, values: list[dict], measure, settings: Settings = Settings(), 
           progress: bool = False, context: str | None = None, on_pool=None, on_chunk=None) -> SweepResult:
     """Run every scenario of ``values`` (one dict per scenario) and return the table.
 
-    ``output``: the CSV, written as chunks finish (without it a temporary file is used); ``resume``: keep
-    the rows already in ``output`` and run only the missing scenarios.  ``scheduler``: a Dask scheduler's
-    address instead of the local pool of ``workers`` processes.  ``on_chunk(result)`` is called after each
-    finished chunk is written; ``on_pool(pool)`` when a local pool starts.
+    ``output``: the CSV (without it a temporary file is used), written as chunks finish to
+    ``NAME.incomplete.csv`` beside it and renamed onto it at the end (``Table``); ``resume``: keep the rows
+    already written and run only the missing scenarios.  ``scheduler``: a Dask scheduler's address instead of
+    the local pool of ``workers`` processes (connected to before any file is touched: ``SweepRunError`` if it
+    cannot be reached).  ``on_chunk(result)`` is called after each finished chunk is written;
+    ``on_pool(pool)`` when the local pool starts.
     """
+    import contextlib
     import tempfile
 
     started = time.perf_counter()
@@ -636,49 +665,42 @@ def sweep(source, values: list[dict], measure, settings: Settings = Settings(), 
         base = name[:-6] if name.endswith(" (rel)") else name
         kinds[name] = MASTER_OPTIONS[base][0] if (base in MASTER_OPTIONS and base == name) else float
     columns = {"scenario": int, **kinds, **measure.columns, **ENGINE_COLUMNS}
-    scratch = None
-    if output is None:
-        scratch = tempfile.TemporaryDirectory(prefix="sweep-")
-        output = Path(scratch.name) / "sweep.csv"
     mark = fingerprint(source, settings, values, measure)
-    table = Table(Path(output), columns, mark, resume)
-    todo = [(i, v) for i, v in enumerate(values) if i not in table.rows]
-    size = chunk_size or default_chunk_size(len(todo), workers)
-    chunks = make_chunks(todo, size, source, settings, measure)
-    memory: dict[int, list[tuple[int, int]]] = {}
-    cpu = [0.0]
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(connect(scheduler)) if scheduler else None
+        if output is None:
+            output = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="sweep-"))) / "sweep.csv"
+        table = Table(Path(output), columns, mark, resume, values)
+        stack.callback(table.close)
+        todo = [(i, v) for i, v in enumerate(values) if i not in table.rows]
+        size = chunk_size or default_chunk_size(len(todo), workers)
+        chunks = make_chunks(todo, size, source, settings, measure)
+        memory: dict[int, list[tuple[int, int]]] = {}
+        cpu = [0.0]
+        if progress:
+            from tqdm import tqdm
 
-        bar = tqdm(total=len(values), initial=len(values) - len(todo), unit="scenario", smoothing=0.1,
-                   dynamic_ncols=True, disable=None)  # None: a bar on a terminal only, not in a log
+            bar = stack.enter_context(tqdm(total=len(values), initial=len(values) - len(todo), unit="scenario",
+                                           smoothing=0.1, dynamic_ncols=True,
+                                           disable=None))  # None: a bar on a terminal only, not in a log
+        else:
+            bar = None
 
-    def on_result(result: ChunkResult) -> None:
-        table.add(result.rows)
-        if result.pid:
-            done = memory[result.pid][-1][0] if result.pid in memory else 0
-            memory.setdefault(result.pid, []).append((done + len(result.rows), result.rss_bytes))
-            cpu[0] += result.cpu_seconds
-        if bar is not None:
-            bar.update(len(result.rows))
-        if on_chunk is not None:
-            on_chunk(result)
+        def on_result(result: ChunkResult) -> None:
+            table.add(result.rows)
+            if result.pid:
+                done = memory[result.pid][-1][0] if result.pid in memory else 0
+                memory.setdefault(result.pid, []).append((done + len(result.rows), result.rss_bytes))
+                cpu[0] += result.cpu_seconds
+            if bar is not None:
+                bar.update(len(result.rows))
+            if on_chunk is not None:
+                on_chunk(result)
 
-    try:
-        if not chunks:
-            pass
-        elif scheduler:
-            run_dask(chunks, scheduler, on_result, key_prefix=f"sweep-{mark[:12]}-{time.time_ns()}")
+        if client is not None:
+            run_dask(chunks, client, on_result, key_prefix=f"sweep-{mark[:12]}-{time.time_ns()}")
         else:
             run_local(chunks, workers, on_result, context, on_start=on_pool)
         table.finish()
-    finally:
-        table.close()
-        if bar is not None:
-            bar.close()
-    rows = [table.rows[i] for i in sorted(table.rows)]
-    result = SweepResult(columns, rows, varied, len(todo), time.perf_counter() - started, memory, cpu[0])
-    if scratch is not None:
-        scratch.cleanup()
-    return result
+        rows = [table.rows[i] for i in sorted(table.rows)]
+    return SweepResult(columns, rows, varied, len(todo), time.perf_counter() - started, memory, cpu[0])

@@ -89,12 +89,12 @@ def test_killing_a_worker_mid_sweep_loses_no_scenario(source):
     def on_result(result):
         got.extend(result.rows)
         if not killed:  # after the first chunk: kill a worker that is busy with the next one
-            victim = next(iter(pools[-1]._processes))
+            victim = pools[-1].pids()[0]
             os.kill(victim, signal.SIGKILL)
             killed.append(victim)
 
     run_local(make_chunks(todo, 1, source, Settings(), contact_outcomes), 2, on_result, on_start=pools.append)
-    assert killed and len(pools) >= 2  # the pool broke and was rebuilt
+    assert killed and pools[0].started == 3  # the killed worker's process was replaced
     by_index = {}
     for row in got:
         by_index.setdefault(row["scenario"], []).append(row)

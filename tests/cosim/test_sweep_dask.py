@@ -16,6 +16,8 @@ import pytest
 
 pytest.importorskip("distributed")
 
+from sweep_crash import STOP_TIME, check_only_the_crashers_failed, crash_source, crash_values, final_y  # noqa: E402
+
 from harness.cosim.sweep import Settings, parse_vary, scenario_values, sweep  # noqa: E402
 from harness.outcomes import contact_outcomes  # noqa: E402
 from harness.scenario_sweep import ApproachAndTouchSource  # noqa: E402
@@ -29,13 +31,15 @@ def _same(a, b) -> bool:
     return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
 
 
-@pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
+def _cluster(folder: Path, nanny: bool):
+    """A scheduler and two workers on 127.0.0.1 (with ``nanny``: as ``dask worker`` starts them by default, each
+    worker a daemon process its nanny restarts); yields the address and the worker processes started."""
     if DASK is None:
         pytest.skip("the dask command is not installed")
-    folder = tmp_path_factory.mktemp("dask")
     address_file = folder / "scheduler.json"
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "tests")])}
+    if not nanny:
+        env["DASK_DISTRIBUTED__WORKER__DAEMON"] = "False"
     started = [subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                                  "--scheduler-file", str(address_file)], cwd=folder, env=env,
                                 stdout=subprocess.DEVNULL, stderr=open(folder / "scheduler.log", "w"))]
@@ -48,8 +52,8 @@ def cluster(tmp_path_factory):
         for n in range(2):
             workers.append(subprocess.Popen(
                 [DASK, "worker", "--scheduler-file", str(address_file), "--host", "127.0.0.1", "--nworkers", "1",
-                 "--nthreads", "1", "--no-nanny", "--no-dashboard", "--name", f"w{n}"], cwd=folder, env=env,
-                stdout=subprocess.DEVNULL, stderr=open(folder / f"worker{n}.log", "w")))
+                 "--nthreads", "1", "--nanny" if nanny else "--no-nanny", "--no-dashboard", "--name", f"w{n}"],
+                cwd=folder, env=env, stdout=subprocess.DEVNULL, stderr=open(folder / f"worker{n}.log", "w")))
         started.extend(workers)
         from distributed import Client
 
@@ -65,6 +69,16 @@ def cluster(tmp_path_factory):
                 process.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 process.kill()
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    yield from _cluster(tmp_path_factory.mktemp("dask"), nanny=False)
+
+
+@pytest.fixture(scope="module")
+def nanny_cluster(tmp_path_factory):
+    yield from _cluster(tmp_path_factory.mktemp("dask-nanny"), nanny=True)
 
 
 @pytest.fixture(scope="module")
@@ -115,3 +129,12 @@ def test_killing_a_dask_worker_mid_sweep_loses_no_scenario(cluster, source, tmp_
         assert row["status"] == "ok", row["message"]
         assert all(_same(row[name], expected[name]) for name in OUTCOMES)
     assert set(result.worker_memory) - set(killed)  # the survivor ran the rest
+
+
+def test_only_the_crashing_scenarios_fail_on_dask(nanny_cluster, crash_fmu, tmp_path):
+    """200 scenarios, 2 of which segfault their process: 198 ok, 2 failed, and the Dask workers live on."""
+    address, workers = nanny_cluster
+    result = sweep(crash_source(crash_fmu), crash_values(), final_y, Settings(stop_time=STOP_TIME),
+                   tmp_path / "t.csv", scheduler=address)
+    check_only_the_crashers_failed(result)
+    assert all(worker.poll() is None for worker in workers)

@@ -172,14 +172,16 @@ def test_cli_interrupted_then_resumed_runs_each_scenario_once(tmp_path):
             "--no-progress", "--no-map", "--workers", "1", "--chunk-size", "1", "--stop-time", "10"]
     env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
     running = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    partial = tmp_path / "long.incomplete.csv"  # the table until the sweep is done
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and (not table.exists() or len(table.read_text().splitlines()) < 5):
+    while time.monotonic() < deadline and (not partial.exists() or len(partial.read_text().splitlines()) < 5):
         time.sleep(0.05)
     running.send_signal(signal.SIGINT)  # Ctrl-C
     _, err = running.communicate(timeout=60)
     assert running.returncode == 130, err
     assert "--resume continues" in err
-    before = {line.split(",")[0]: line for line in table.read_text().splitlines()[1:]}
+    assert not table.exists()
+    before = {line.split(",")[0]: line for line in partial.read_text().splitlines()[1:]}
     assert 4 <= len(before) < 24
     done = subprocess.run([*args, "--resume"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -187,6 +189,7 @@ def test_cli_interrupted_then_resumed_runs_each_scenario_once(tmp_path):
     after = {line.split(",")[0]: line for line in table.read_text().splitlines()[1:]}
     assert sorted(after, key=int) == [str(i) for i in range(24)]
     assert all(after[index] == line for index, line in before.items())  # kept as written, wall time included
+    assert not partial.exists()
 
 
 def test_bench_runs_and_prints_its_figures(tmp_path):
