@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 
 
 def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None = None,
@@ -74,8 +75,27 @@ def number_type(kind: type, allowed, requirement: str):
 
 
 positive_float = number_type(float, lambda value: math.isfinite(value) and value > 0, "a finite number > 0")
+MAX_TIMEOUT = 1e9  # s (about 31 years); Python's timers take at most threading.TIMEOUT_MAX (about 9.2e9 s)
+timeout_seconds = number_type(float, lambda value: math.isfinite(value) and 0 < value <= MAX_TIMEOUT,
+                              f"a number of seconds > 0 and at most {MAX_TIMEOUT:g}")
 finite_float = number_type(float, math.isfinite, "a finite number")
 positive_int = number_type(int, lambda value: value >= 1, ">= 1")
+
+
+def accept_negative_values(parser: argparse.ArgumentParser) -> None:
+    """Take any word that starts with "-" and a digit (``-1e-3``, ``-5%:+5%:11``) as a value, not an option
+    (argparse does so for plain negative numbers such as ``-1`` and ``-0.5`` only)."""
+    parser._negative_number_matcher = re.compile(r"^-\.?\d")
+
+
+def check_run_length(start_time: float, stop_time: float) -> None:
+    """``ValueError`` for a run too short for the master to take a step: it stops within 1e-12 of the stop time
+    (relative to it, absolute below 1 s), so a shorter run would take none and look like a success."""
+    resolution = 1e-12 * max(1.0, abs(stop_time))
+    if not stop_time - start_time > resolution:
+        raise ValueError(f"--stop-time {stop_time!r} is less than {resolution:g} s after --start-time "
+                         f"{start_time!r}: the master takes no step in so short a run; allowed: a stop time more "
+                         f"than {resolution:g} s after the start")
 
 
 def plain(docstring: str | None) -> str | None:

@@ -17,10 +17,19 @@ import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from harness.cosim.cli_util import VersionAction, finite_float, parse_start_values, positive_float, positive_int
+from harness.cosim.cli_util import (
+    VersionAction,
+    accept_negative_values,
+    check_run_length,
+    finite_float,
+    parse_start_values,
+    positive_float,
+    positive_int,
+    timeout_seconds,
+)
 from harness.cosim.master import MAX_STEPS, Master, MasterError, StartValueError, System
-from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path
-from harness.cosim.results_io import column_types, column_units, write_csv, write_stats_json
+from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, check_distinct, check_output_path
+from harness.cosim.results_io import column_types, column_units, units_path, write_csv, write_stats_json
 from harness.cosim.system_cli import (
     EVENT_SYNTAX,
     SpecError,
@@ -34,6 +43,10 @@ from harness.cosim.system_cli import (
 )
 
 MAX_EVENT_LINES = 20  # events listed one a line by the generic summary
+# Without --max-steps, a run whose recorded result would take more memory than this is refused before it starts
+# (measured: about 46 bytes per value and row while the master records, 650 per row for 14 columns).
+RESULT_BYTES_LIMIT = 2 << 30
+BYTES_PER_VALUE = 48
 
 
 class Application:
@@ -81,6 +94,7 @@ GENERIC = Application()
 def register_cli(subparsers, application: Application = GENERIC, description: str | None = None,
                  help: str = "co-simulate FMUs, locating state and time events") -> None:
     parser = subparsers.add_parser("simulate", help=help, description=description or __doc__)
+    accept_negative_values(parser)  # --start-values plant.x -1e-3
     parser.add_argument("--version", action=VersionAction)
     application.add_arguments(parser)
     parser.add_argument("--ssp", type=Path, metavar="FILE",
@@ -112,9 +126,10 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--tolerance", type=positive_float, default=1e-10,
                         help="event-time tolerance, smaller than the step (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
-    parser.add_argument("--max-steps", type=positive_int, default=MAX_STEPS, metavar="N",
-                        help=f"refuse a run that takes more communication steps (default {MAX_STEPS})")
-    parser.add_argument("--timeout", type=positive_float, metavar="SECONDS",
+    parser.add_argument("--max-steps", type=positive_int, default=None, metavar="N",
+                        help=f"refuse a run that takes more communication steps (default {MAX_STEPS}, and a "
+                             f"result of at most {RESULT_BYTES_LIMIT >> 30} GiB in memory; given, only N counts)")
+    parser.add_argument("--timeout", type=timeout_seconds, metavar="SECONDS",
                         help="stop a run that takes longer (wall-clock); what was recorded is written to "
                              "<output>.incomplete.csv")
     parser.add_argument("--output", "--output-file", dest="output", type=Path, default=application.default_output,
@@ -130,6 +145,9 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--plot", type=Path, help="write the figure, .png, .pdf or .svg (default: the CSV's name "
                                                   "with .png)")
     parser.add_argument("--no-plot", action="store_true", help="write no figure")
+    parser.add_argument("--mkdir", action="store_true",
+                        help="create the folders of the outputs that do not exist (default: an error, except for "
+                             "the default output's folder)")
     parser.set_defaults(func=run_simulate_cli, application=application)
 
 
@@ -137,9 +155,12 @@ def _incomplete_path(output: Path) -> Path:
     return output.with_name(output.stem + ".incomplete.csv")
 
 
-def _check_outputs(args) -> None:
-    """Every output path checked before anything runs (``OutputPathError``, a usage error)."""
-    paths = [(args.output, "--output", None), (_incomplete_path(args.output), "--output (its .incomplete.csv)", None)]
+def _outputs(args) -> list[tuple[Path, str, tuple | None]]:
+    """Every file the command may write: (path, the option it comes from, the suffixes allowed)."""
+    incomplete = _incomplete_path(args.output)
+    paths = [(args.output, "--output", None), (units_path(args.output), "--output (its units sidecar)", None),
+             (incomplete, "--output (its .incomplete.csv)", None),
+             (units_path(incomplete), "--output (the units sidecar of its .incomplete.csv)", None)]
     if args.stats_json:
         paths.append((args.stats_json, "--stats-json", None))
     if not args.no_plot:
@@ -147,13 +168,40 @@ def _check_outputs(args) -> None:
             paths.append((args.plot, "--plot", FIGURE_SUFFIXES))
         else:
             paths.append((args.output.with_suffix(".png"), "--output (its figure)", FIGURE_SUFFIXES))
-    seen = {}
+    return paths
+
+
+def _check_outputs(args) -> None:
+    """Every output path checked before anything runs (``OutputPathError``, a usage error): each one writable,
+    in a folder that exists (or --mkdir, or the default output's folder, which is created), no two the same."""
+    created = {args.application.default_output.parent.absolute()} if args.output == args.application.default_output \
+        else set()
+    paths = _outputs(args)
     for path, option, suffixes in paths:
-        check_output_path(path, option, suffixes)
-        key = path.absolute()
-        if key in seen:
-            raise OutputPathError(f"{option} and {seen[key]} are the same file {str(path)!r}")
-        seen[key] = option
+        check_output_path(path, option, suffixes, mkdir=args.mkdir or path.absolute().parent in created)
+    check_distinct([(path, option) for path, option, _ in paths])
+
+
+def _check_inputs_kept(args, system: System) -> None:
+    """No output is an input of the run (the SSP file, an FMU): ``OutputPathError``."""
+    inputs = [(args.ssp, "--ssp")] if args.ssp is not None else []
+    inputs += [(instance.fmu, f"the FMU of {instance.name}") for instance in system.instances
+               if args.ssp is None]  # (an SSP's FMUs are extracted copies)
+    check_distinct([(path, option) for path, option, _ in _outputs(args)], inputs)
+
+
+def _check_result_size(args, master: Master, system: System, variables: dict) -> None:
+    """Without --max-steps: the recorded result must fit ``RESULT_BYTES_LIMIT`` (``ValueError`` naming it)."""
+    if args.max_steps is not None:
+        return
+    columns = 1 + len(outputs_of(variables))
+    rows = master.steps_needed(args.start_time, args.stop_time) + 1
+    size = rows * columns * BYTES_PER_VALUE
+    if size > RESULT_BYTES_LIMIT:
+        raise ValueError(f"the run takes {rows - 1:.6g} communication steps: its result ({rows:.6g} rows of "
+                         f"{columns} values) would take about {size / 1e9:.3g} GB of memory, above the limit of "
+                         f"{RESULT_BYTES_LIMIT >> 30} GiB; allowed: a larger --step or a shorter run, or --max-steps "
+                         f"N to run up to N steps whatever the size")
 
 
 class _Signals:
@@ -211,6 +259,7 @@ class _Plan:
     figure_columns: list[str]
     own: bool  # the application's summary and figure apply
     note: str | None = None  # why the generic summary replaces the application's (told with it)
+    variables: dict | None = None  # {instance: {name: ModelVariable}} of the FMUs
 
 
 def _selected(values, columns: list[str] | None):
@@ -319,7 +368,7 @@ def _plan(args, start_values, folders) -> _Plan:
             "application's") if lacking and form == "default" else None
     real_outputs = [f"{instance}.{v.name}" for instance, declared in variables.items()
                     for v in declared.values() if v.causality == "output" and v.type == "Real"]
-    return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note)
+    return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note, variables)
 
 
 def _run(args, parser, signals, folders) -> int:
@@ -327,9 +376,12 @@ def _run(args, parser, signals, folders) -> int:
         start_values = parse_start_values(args.start_values, booleans=True, texts=True)
         plan = _plan(args, start_values, folders)
         system = plan.system
+        _check_inputs_kept(args, system)
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
-                        timeout=args.timeout, max_steps=args.max_steps)
+                        timeout=args.timeout, max_steps=args.max_steps or MAX_STEPS)
         master.check_run(args.start_time, args.stop_time)
+        check_run_length(args.start_time, args.stop_time)
+        _check_result_size(args, master, system, plan.variables)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
 
@@ -394,6 +446,9 @@ def _print_log(args, messages) -> None:
 
 def _write_outputs(args, result, plan: _Plan, master) -> None:
     _write_result(args.output, result.values, plan)
+    stale = _incomplete_path(args.output)  # what an earlier stopped run left: this run supersedes it
+    stale.unlink(missing_ok=True)
+    units_path(stale).unlink(missing_ok=True)
     if args.stats_json:  # before the summary: a summary that cannot be printed loses no file
         write_stats_json(args.stats_json, result, master, args.start_time, args.stop_time)
     stats = result.statistics
