@@ -321,6 +321,10 @@ def test_an_output_that_succeeds_replaces_the_file_and_keeps_its_mode(tmp_path):
      "below the resolution of the times"),
     (["--timeout", "0"], "--timeout: '0'"),
     (["--max-steps", "0"], "--max-steps: '0'"),
+    # issue 24, M: a timer that would crash its thread, a run too short to take a step, a result too big
+    (["--timeout", "1e10"], "--timeout: '1e10': must be a number of seconds > 0 and at most 1e+09"),
+    (["--stop-time", "1e-13"], "the master takes no step in so short a run"),
+    (["--step", "1e-7", "--tolerance", "1e-12"], "would take about 6.72 GB of memory, above the limit of 2 GiB"),
 ])
 def test_values_that_would_hang_or_mislead_are_usage_errors(tmp_path, args, needle):
     out = tmp_path / "kept.csv"
@@ -329,6 +333,14 @@ def test_values_that_would_hang_or_mislead_are_usage_errors(tmp_path, args, need
     assert_clean_failure(done, 2)
     assert needle in done.stderr
     assert out.read_text() == "precious"
+
+
+def test_a_negative_value_in_exponent_form_is_a_value(tmp_path):
+    """``-1e-3`` after an option is its value, not an unknown option (argparse takes only -1 and -0.5 so)."""
+    done = run_cli("--no-plot", "--output", tmp_path / "r.csv", "--start-time", "-1e-3", "--stop-time", "0.05",
+                   "--start-values", "plant.x1_start", "-1e-3", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "-0.001 to 0.05 s" in done.stdout
 
 
 def test_max_steps_can_be_raised(tmp_path):
