@@ -26,9 +26,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from harness.cosim.archive import extract_archive, read_model_description
 from harness.cosim.master import Master
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
 
@@ -40,8 +40,8 @@ class _BareSlave:
     """One FMU, loaded once, driven with FMPy's FMU2Slave and nothing else."""
 
     def __init__(self, path: Path, name: str):
-        description = read_model_description(str(path))
-        self.folder = extract(str(path))
+        description = read_model_description(path)
+        self.folder = str(extract_archive(path, None, kind="FMU"))
         self.refs = {v.name: v.valueReference for v in description.modelVariables}
         self.slave = FMU2Slave(guid=description.guid, unzipDirectory=self.folder,
                                modelIdentifier=description.coSimulation.modelIdentifier, instanceName=name)

@@ -29,9 +29,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from harness.cosim.archive import read_model_description
 from harness.cosim.fmi_log import FmiLog
 from harness.cosim.fmu_cache import extract_fmu
 from harness.cosim.master import Master, System
@@ -63,7 +63,7 @@ class BareLoop:
         self.log = FmiLog()
         self.slaves, self.refs, self.types = {}, {}, {}
         for spec in system.instances:
-            description = read_model_description(str(spec.fmu))
+            description = read_model_description(spec.fmu)
             unzipped = self.folder / spec.name
             extract_fmu(Path(spec.fmu), unzipped)
             self.slaves[spec.name] = FMU2Slave(guid=description.guid, unzipDirectory=str(unzipped),

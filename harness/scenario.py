@@ -5,8 +5,7 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
-from fmpy import read_model_description
-
+from harness.cosim.archive import read_model_description
 from harness.cosim.master import Connection, EventIndicator, Instance, ParameterBinding, System
 
 DIST = Path(__file__).resolve().parent.parent / "dist"

@@ -24,11 +24,12 @@ from harness.scenario_sweep import ApproachAndTouchSource
 
 
 def _load(path):
-    from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    description = read_model_description(str(path))
-    folder = extract(str(path))
+    from harness.cosim.archive import extract_archive, read_model_description
+
+    description = read_model_description(path)
+    folder = str(extract_archive(path, None, kind="FMU"))
     slave = FMU2Slave(guid=description.guid, unzipDirectory=folder,
                       modelIdentifier=description.coSimulation.modelIdentifier, instanceName=path.stem)
     slave.instantiate()

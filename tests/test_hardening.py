@@ -560,3 +560,86 @@ def test_the_plant_refuses_rates_that_overflow_and_steps_it_cannot_follow():
     assert physics.step_errors(stiff, 1e-12) == []  # a step it can follow
     overdamped = physics.PlantParameters(k=1e30, c=1e20)  # no oscillation at all
     assert physics.step_errors(overdamped, 0.01) == []
+
+
+# --- issue 24: G, L1, E and the SSP's temporary folders -------------------------------------------------
+
+
+def _ssp_with_plant(tmp_path, fmu: Path, member: str = "resources/ContactPlant.fmu", name: str = "plant") -> Path:
+    """The shipped SSP with its plant component's FMU replaced by ``fmu`` (stored as ``member``)."""
+    ssd = plant_component_as(name, member)
+    target = tmp_path / "crafted.ssp"
+    with zipfile.ZipFile(SHIPPED) as source, zipfile.ZipFile(target, "w") as copy:
+        for entry in source.namelist():
+            if entry == "SystemStructure.ssd":
+                copy.writestr(entry, ssd)
+            elif entry != "resources/ContactPlant.fmu":
+                copy.writestr(entry, source.read(entry))
+        copy.writestr(member, fmu.read_bytes())
+    return target
+
+
+@pytest.mark.parametrize("how", ["fmu", "ssp", "sweep"])
+def test_a_model_description_that_expands_1000_fold_is_refused_before_it_is_parsed(tmp_path, how, capsys):
+    """25 kB of FMU whose modelDescription.xml expands to 20 MB: FMPy parsing it peaked at 670 MB."""
+    from crafted_archives import description_bomb
+
+    import harness.cosim.__main__ as engine
+
+    bomb = description_bomb(tmp_path / "bomb.fmu")
+    out = str(tmp_path / "r.csv")
+    argv = {"fmu": (engine.main, ["simulate", "--fmu", f"plant={bomb}", "--no-plot", "--output", out]),
+            "ssp": (main, ["simulate", "--ssp", str(_ssp_with_plant(tmp_path, bomb)), "--no-plot", "--output",
+                           str(tmp_path / "r.csv")]),
+            "sweep": (main, ["sweep", "--plant-fmu", str(bomb), "--vary", "plant.k", "99,100", "--no-progress",
+                             "--output", str(tmp_path / "r.csv")])}[how]
+    before = _peak_rss_bytes()
+    with pytest.raises(SystemExit) as stopped:
+        argv[0](argv[1])
+    assert stopped.value.code == 2
+    assert _peak_rss_bytes() - before < 100 << 20
+    err = capsys.readouterr().err
+    assert "member 'modelDescription.xml': expands" in err and "Traceback" not in err
+    assert not (tmp_path / "r.csv").exists()
+
+
+def test_the_ssp_and_the_fmus_inside_it_share_one_budget(tmp_path):
+    """Each archive is within 1 MB (the SSP 472 kB, the FMUs 697 and 719 kB); together they are not."""
+    done = run_cli("--ssp", SHIPPED, "--no-plot", "--output", tmp_path / "r.csv", cwd=tmp_path,
+                   env={"HARNESS_ARCHIVE_MAX_TOTAL_BYTES": "1000000"})
+    assert_clean_failure(done, 1)
+    assert "the run's archives (nested ones included) past the limit of 1000000 bytes in total" in done.stderr
+    assert not (tmp_path / "r.csv").exists()
+
+
+@pytest.mark.parametrize("case", ["component name of 400 bytes", "FMU member name of 254 bytes",
+                                  "--fmu file name of 254 bytes"])
+def test_long_names_are_a_one_line_usage_error_before_the_run(tmp_path, case):
+    plant = ROOT / "dist" / "ContactPlant.fmu"
+    if case == "component name of 400 bytes":
+        args, said = ["--ssp", _ssp_with_plant(tmp_path, plant, name="é" * 200)], "is 400 bytes long (UTF-8)"
+    elif case == "FMU member name of 254 bytes":
+        member = "resources/" + "p" * 250 + ".fmu"
+        args = ["--ssp", _ssp_with_plant(tmp_path, plant, member=member)]
+        said = "is 254 bytes long; allowed: at most 200"
+    else:
+        long = tmp_path / ("p" * 250 + ".fmu")
+        long.write_bytes(plant.read_bytes())
+        args, said = ["--fmu", f"plant={long}"], "is 254 bytes long; allowed: at most 200"
+    done = run_cli(*args, "--no-plot", "--output", tmp_path / "r.csv", cwd=tmp_path)
+    assert_clean_failure(done, 2)
+    assert said in done.stderr
+    assert not (tmp_path / "r.csv").exists()
+
+
+def test_reading_an_ssp_again_reuses_its_temporary_folder(tmp_path, monkeypatch):
+    """Each ssp_system() call left 0.46 MB in the temporary folder until the process ended."""
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(ssp, "_extracted", {}, raising=False)
+    systems = [ssp.ssp_system(SHIPPED, {"plant.k": 100.0 + n}) for n in range(5)]
+    folders = [p for p in tmp_path.iterdir() if p.name.startswith("ssp-")]
+    assert len(folders) == 1
+    assert {str(Path(i.fmu).parent.parent) for s in systems for i in s.instances} == {str(folders[0])}
+    assert [s.instances[0].start_values["k"] for s in systems] == [100.0, 101.0, 102.0, 103.0, 104.0]

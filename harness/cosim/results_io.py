@@ -162,7 +162,7 @@ def _split(qualified: str) -> tuple[str, str]:
 
 
 def _model_descriptions(system) -> dict[str, object]:
-    from fmpy import read_model_description
+    from harness.cosim.archive import read_model_description
 
     found = {}
     for spec in system.instances:
@@ -272,9 +272,9 @@ def fmu_info(name: str, fmu: Path | str, description=None) -> dict:
         info["sha256"] = sha256_of(fmu)
         info["size_bytes"] = Path(fmu).stat().st_size
         if description is None:
-            from fmpy import read_model_description
+            from harness.cosim.archive import read_model_description
 
-            description = read_model_description(str(fmu))
+            description = read_model_description(fmu)
     except Exception as error:  # noqa: BLE001 - the record says what could not be read, the rest stays
         info["error"] = f"{type(error).__name__}: {error}"
         return info

@@ -17,6 +17,7 @@ import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from harness.cosim.archive import ArchiveError, Limits, run_budget
 from harness.cosim.cli_util import (
     VersionAction,
     accept_negative_values,
@@ -294,12 +295,14 @@ def run_simulate_cli(args, parser) -> int:
         parser.error(f"--stop-time {args.stop_time!r} must be after --start-time {args.start_time!r}")
     try:
         _check_outputs(args)
-    except OutputPathError as error:
+        limits = Limits.from_environment()
+    except (OutputPathError, ArchiveError) as error:
         parser.error(str(error))
     signals = _Signals() if threading.current_thread() is threading.main_thread() else None
     folders: list[tempfile.TemporaryDirectory] = []  # the SSP's extracted FMUs
     try:
-        return _run(args, parser, signals, folders)
+        with run_budget(limits):  # the SSP, the FMUs in it and every FMU's members: one budget
+            return _run(args, parser, signals, folders)
     finally:
         for folder in folders:
             folder.cleanup()

@@ -36,10 +36,16 @@ import zipfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path, PurePosixPath
 
-from fmpy import read_model_description
 from lxml import etree
 
-from harness.cosim.archive import ArchiveError, Limits, SafeArchive, normalised_name
+from harness.cosim.archive import (
+    ArchiveError,
+    Limits,
+    SafeArchive,
+    check_fmu_file_name,
+    normalised_name,
+    read_model_description,
+)
 from harness.cosim.master import Connection, EventIndicator, Instance, ParameterBinding, System
 from harness.cosim.outputs import atomic_path
 
@@ -127,7 +133,10 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
         if source in resources and resources[source].resolve() != fmu.resolve():
             raise SspError(f"two different FMUs are both named {fmu.name}")
         resources[source] = fmu
-        model = read_model_description(str(fmu))
+        try:
+            model = read_model_description(fmu)
+        except ArchiveError as error:
+            raise SspError(f"{instance.name}: {error}") from None
         variables = {v.name: v for v in model.modelVariables}
         unit_definitions = {u.name: u.baseUnit for u in model.unitDefinitions}
         component = etree.SubElement(elements, _q(SSD, "Component"), name=instance.name,
@@ -328,11 +337,15 @@ def check_component_name(name) -> str:
     """An SSP component name that is safe as an instance name and a folder name, or an ``SspError``."""
     if not name or not name.strip():
         raise SspError(f"component name {name!r}: allowed: a non-empty name")
+    size = len(name.encode("utf-8", "surrogatepass"))
+    if size > 200:
+        raise SspError(f"component name {name[:20] + '...' + name[-10:]!r} is {size} bytes long (UTF-8); allowed: "
+                       "at most 200 bytes (it becomes a folder name)")
     bad = sorted(set(name) & _NAME_FORBIDDEN)
-    if bad or name != name.strip() or len(name) > 200:
-        shown = ", ".join(repr(c) for c in bad) if bad else "leading or trailing blanks / over 200 characters"
+    if bad or name != name.strip():
+        shown = ", ".join(repr(c) for c in bad) if bad else "leading or trailing blanks"
         raise SspError(f"component name {name!r} holds {shown}; allowed: a name without path separators, "
-                       "dots, colons, control characters, <>\"|?* or surrounding blanks, at most 200 characters")
+                       "dots, colons, control characters, <>\"|?* or surrounding blanks, at most 200 bytes (UTF-8)")
     return name
 
 
@@ -467,8 +480,9 @@ def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: b
     """Read an .ssp into a ``harness.cosim.master.System``.
 
     Components become instances (their FMUs extracted into ``extract_to``, by default a temporary folder
-    removed by an atexit handler), connections become connections, the parameter bindings of the components
-    and of the system become start values (applied in document order, the system's last, as the standard orders
+    removed by an atexit handler, one per SSP content and process: reading the same file again reuses it),
+    connections become connections, the parameter bindings of the components and of the system become start
+    values (applied in document order, the system's last, as the standard orders
     them; of a component's several sets only the one named ``parameter_set``, by default its first, as
     libcosim does), and this project's annotation gives the event indicators and time-event sources (without it
     the master has none and steps like a fixed-step master).  Supported: one flat system of FMU
@@ -486,6 +500,11 @@ def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: b
         raise SspError(f"SSP file {str(path)!r} does not exist")
     created = extract_to is None
     folder = Path(extract_to) if extract_to is not None else None
+    key = None
+    if created:  # one temporary folder per SSP content and process, however often it is read
+        key = _content_key(path)
+        folder = _extracted.get(key)
+        created = folder is None or not folder.is_dir()
     try:
         try:
             archive = SafeArchive(path, limits, kind="SSP file")
@@ -494,9 +513,12 @@ def load_ssp(path: Path | str, extract_to: Path | str | None = None, validate: b
         with archive:
             if SSD_NAME not in archive:
                 raise SspError(f"{str(path)!r} has no {SSD_NAME}")
-            if folder is None:
+            if folder is None or created:
                 folder = _temporary_folder()
-            return _read(archive, path, folder, validate, parameter_set)
+            loaded = _read(archive, path, folder, validate, parameter_set, reuse=key is not None and not created)
+            if key is not None:
+                _extracted[key] = folder
+            return loaded
     except ArchiveError as error:
         _remove(folder, created)
         raise SspError(str(error)) from None
@@ -511,7 +533,10 @@ def _remove(folder: Path | None, created: bool) -> None:
         shutil.rmtree(folder, ignore_errors=True)
 
 
-def _read(archive: SafeArchive, path: Path, folder: Path, validate: bool, parameter_set: str | None) -> SspSystem:
+def _read(archive: SafeArchive, path: Path, folder: Path, validate: bool, parameter_set: str | None,
+          reuse: bool = False) -> SspSystem:
+    """The system of ``archive``, its FMUs written into ``folder`` (with ``reuse``: a folder this content was
+    extracted to before, whose FMU files are kept)."""
     text = archive.read(SSD_NAME)
     if validate:
         validate_ssd(text)
@@ -542,6 +567,7 @@ def _read(archive: SafeArchive, path: Path, folder: Path, validate: bool, parame
             raise SspError(f"component {name!r} has type {kind!r}; only FMUs are supported")
         source = element.get("source")
         member = _member_name(source, f"component {name!r}")
+        check_fmu_file_name(PurePosixPath(member).name, f"component {name!r}")
         if member not in archive:
             raise SspError(f"component {name!r}: {source!r} is not in the SSP file (only FMUs inside it "
                            "are supported)")
@@ -550,7 +576,9 @@ def _read(archive: SafeArchive, path: Path, folder: Path, validate: bool, parame
     instances: list[Instance] = []
     set_names: list[str] = []
     for name, member, element in components:
-        target = archive.copy_to(member, folder / name / PurePosixPath(member).name, inside=folder)
+        target = folder / name / PurePosixPath(member).name
+        if not (reuse and target.is_file() and target.stat().st_size == archive.info(member).file_size):
+            archive.copy_to(member, target, inside=folder)
         sets = _parameter_sets(archive, element, f"component {name!r}", validate)
         set_names += [set_name for set_name, _ in sets]
         instances.append(Instance(name, target, _chosen(sets, parameter_set, f"component {name!r}")))
@@ -616,9 +644,21 @@ def fmpy_parameter_set(path: Path | str, name: str | None = None):
     components' bindings (as FMPy's ``read_ssd`` parsed them) into such a set: of each component the set
     named ``name``, by default its first.
     """
+    import io
+
     from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
 
-    ssd = read_ssd(str(path))
+    # FMPy reads the SSD and .ssv members only, from a copy read through the archive's checks
+    copy = io.BytesIO()
+    try:
+        with SafeArchive(path, kind="SSP file") as archive, zipfile.ZipFile(copy, "w") as parts:
+            for member in archive.names:
+                if member == SSD_NAME or member.lower().endswith((".ssv", ".ssm")):
+                    parts.writestr(member, archive.read(member))
+    except ArchiveError as error:
+        raise SspError(str(error)) from None
+    copy.seek(0)
+    ssd = read_ssd(copy)
     merged = ParameterSet(name="from SystemStructure.ssd")
     for component in find_components(ssd.system):
         sets = [(s.name, s) for binding in component.parameterBindings for s in binding.parameterValues]
@@ -627,6 +667,19 @@ def fmpy_parameter_set(path: Path | str, name: str | None = None):
             merged.parameters.append(Parameter(name=f"{component.name}.{parameter.name}",
                                                type=parameter.type, value=parameter.value))
     return merged
+
+
+_extracted: dict[tuple, Path] = {}  # (size, SHA-256) of an SSP file: the temporary folder of its FMUs
+
+
+def _content_key(path: Path) -> tuple:
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        while block := handle.read(1 << 20):
+            digest.update(block)
+    return path.stat().st_size, digest.hexdigest()
 
 
 def _temporary_folder() -> Path:

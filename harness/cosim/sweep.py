@@ -561,11 +561,19 @@ def write_parquet(result: SweepResult, path: Path) -> bool:
 
 # --- checking names against the FMUs ---------------------------------------------------------------------
 
+def _description(instance):
+    """The model description of an instance's FMU, read within the archive limits (``SweepSpecError``)."""
+    from harness.cosim.archive import ArchiveError, read_model_description
+
+    try:
+        return read_model_description(instance.fmu)
+    except ArchiveError as error:
+        raise SweepSpecError(f"instance {instance.name!r}: {error}") from None
+
+
 def check_names(source, names: Iterable[str], latency_input: str | None) -> None:
     """Every ``instance.variable`` must be a parameter or input of that instance's FMU, and the latency input
     (if any) the target of a connection."""
-    from fmpy import read_model_description
-
     system = source.system({}, None)
     instances = {i.name: i for i in system.instances}
     variables = {}
@@ -577,8 +585,7 @@ def check_names(source, names: Iterable[str], latency_input: str | None) -> None
             raise SweepSpecError(f"cannot vary {name!r}: no instance {instance!r}; instances: "
                                  f"{', '.join(instances)}; or a master option: {', '.join(MASTER_OPTIONS)}")
         if instance not in variables:
-            variables[instance] = {v.name: v for v in
-                                   read_model_description(str(instances[instance].fmu)).modelVariables}
+            variables[instance] = {v.name: v for v in _description(instances[instance]).modelVariables}
         known = variables[instance]
         if variable not in known or known[variable].causality not in ("parameter", "input"):
             settable = [n for n, v in known.items() if v.causality in ("parameter", "input")]
@@ -595,8 +602,6 @@ def nominal_value(source, settings: Settings, name: str) -> float:
     """The value a scenario has when ``name`` does not vary: the system's start value, else the FMU's."""
     if name in MASTER_OPTIONS:
         return float(getattr(settings, name))
-    from fmpy import read_model_description
-
     _check_name(name)
     instance, _, variable = name.partition(".")
     system = source.system({}, None)
@@ -604,7 +609,7 @@ def nominal_value(source, settings: Settings, name: str) -> float:
         if spec.name == instance:
             if variable in spec.start_values:
                 return float(spec.start_values[variable])
-            for v in read_model_description(str(spec.fmu)).modelVariables:
+            for v in _description(spec).modelVariables:
                 if v.name == variable and v.start is not None:
                     return float(v.start)
             raise SweepSpecError(f"--vary-rel {name}: it has no start value to change by a percentage")

@@ -78,23 +78,27 @@ def resident_bytes() -> int:
 # --- the child --------------------------------------------------------------------------------------------
 
 def serve(connection: Connection) -> None:
-    """The child's loop: a chunk in, ("row", row) for each item, then ("done", pid, rss, cpu); None ends it."""
+    """The child's loop: a chunk in, ("row", row) for each item, then ("done", pid, rss, cpu); None ends it.
+    Every archive the child reads (each FMU, extracted once per process) counts against one budget."""
+    from harness.cosim.archive import run_budget
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        while True:
-            try:
-                chunk = connection.recv()
-            except EOFError:
-                break
-            except Exception:  # noqa: BLE001 - e.g. a chunk naming a module this process cannot import
-                connection.send(("broken", traceback.format_exc(limit=3)))
-                break
-            if chunk is None:
-                break
-            cpu = time.process_time()
-            for item in chunk.items:
-                connection.send(("row", chunk.work(item)))
-            connection.send(("done", os.getpid(), resident_bytes(), time.process_time() - cpu))
+        with run_budget():
+            while True:
+                try:
+                    chunk = connection.recv()
+                except EOFError:
+                    break
+                except Exception:  # noqa: BLE001 - e.g. a chunk naming a module this process cannot import
+                    connection.send(("broken", traceback.format_exc(limit=3)))
+                    break
+                if chunk is None:
+                    break
+                cpu = time.process_time()
+                for item in chunk.items:
+                    connection.send(("row", chunk.work(item)))
+                connection.send(("done", os.getpid(), resident_bytes(), time.process_time() - cpu))
     except (BrokenPipeError, ConnectionResetError):  # the parent went away
         pass
     finally:

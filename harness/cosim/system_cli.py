@@ -101,7 +101,7 @@ def with_events(system: System, indicators: list[EventIndicator], time_events: l
 
 def model_variables(system: System) -> dict[str, dict]:
     """``{instance: {variable name: ModelVariable}}`` of every instance, from its FMU's model description."""
-    from fmpy import read_model_description
+    from harness.cosim.archive import ArchiveError, check_fmu_file_name, read_model_description
 
     found = {}
     for instance in system.instances:
@@ -109,8 +109,9 @@ def model_variables(system: System) -> dict[str, dict]:
         if not path.is_file():
             raise SpecError(f"instance {instance.name!r}: FMU file {str(path)!r} does not exist")
         try:
-            description = read_model_description(str(path))
-        except Exception as error:  # noqa: BLE001 - anything fmpy cannot read is not an FMU for us
+            check_fmu_file_name(path.name, f"instance {instance.name!r}")
+            description = read_model_description(path)
+        except ArchiveError as error:  # anything that cannot be read within the limits is not an FMU for us
             raise SpecError(f"instance {instance.name!r}: {str(path)!r} is not a readable FMU: {error}") from None
         found[instance.name] = {v.name: v for v in description.modelVariables}
     return found

@@ -6,6 +6,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from crafted_archives import description_bomb
 
 from harness.cosim.archive import ArchiveError, Limits, SafeArchive, extract_archive, normalised_name
 
@@ -184,3 +185,63 @@ def test_the_dist_fmus_extract(tmp_path):
         assert (dest / "modelDescription.xml").is_file()
         assert sorted(p.relative_to(dest).as_posix() for p in dest.rglob("*") if p.is_file()) == sorted(
             n for n in zipfile.ZipFile(fmu).namelist() if not n.endswith("/"))
+
+
+# --- issue 24, G and L1: model descriptions within the limits, small members, nesting ----------------------
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _peak_rss_bytes() -> int:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def test_a_model_description_is_read_within_the_limits_before_it_is_parsed(tmp_path):
+    from harness.cosim.archive import read_model_description
+
+    bomb = description_bomb(tmp_path / "bomb.fmu")
+    assert bomb.stat().st_size < 300_000
+    before = _peak_rss_bytes()
+    with pytest.raises(ArchiveError, match=r"bomb.fmu: member 'modelDescription.xml': expands \d+ times"):
+        read_model_description(bomb)
+    assert _peak_rss_bytes() - before < 50 << 20  # FMPy parsing it took 670 MB
+    plain = ROOT / "dist" / "ContactPlant.fmu"
+    assert read_model_description(plain).modelName == "ContactPlant"
+    with pytest.raises(ArchiveError, match=r"member 'modelDescription.xml': \d+ bytes uncompressed, above the limit "
+                                           r"of 1000 bytes for a model description \(raise it with "
+                                           r"HARNESS_ARCHIVE_MAX_DESCRIPTION_BYTES\)"):
+        read_model_description(plain, Limits(description_bytes=1000))
+    (tmp_path / "x.fmu").write_bytes(b"not a zip")
+    with pytest.raises(ArchiveError, match="is not a readable FMU"):
+        read_model_description(tmp_path / "x.fmu")
+
+
+def test_small_members_that_expand_together_are_refused(tmp_path):
+    """Each member below the size where its own ratio is checked, together 50 MB from an archive of 50 kB."""
+    archive = make_zip(tmp_path / "many.zip", [(f"f{i}.bin", bytes(512 << 10)) for i in range(100)])
+    assert archive.stat().st_size < 100_000
+    with pytest.raises(ArchiveError, match=r"many.zip: member 'f\d+.bin': the members read so far expand to \d+ "
+                                           r"bytes, \d+ times the archive's \d+ bytes, above the compression-ratio "
+                                           r"limit of 200"):
+        SafeArchive(archive)
+    assert not (tmp_path / "out").exists()
+
+
+def test_nested_archives_share_one_budget(tmp_path):
+    """Within run_budget, what every archive gives counts together (an SSP and the FMUs inside it)."""
+    import os
+
+    from harness.cosim.archive import run_budget
+
+    first = make_zip(tmp_path / "a.zip", [("a.bin", os.urandom(600_000))])
+    second = make_zip(tmp_path / "b.zip", [("b.bin", os.urandom(600_000))])
+    limits = Limits(total_bytes=1_000_000)
+    for path in (first, second):  # each alone is within the limit
+        extract_archive(path, tmp_path / f"alone-{path.stem}", limits)
+    with run_budget(limits):
+        extract_archive(first, tmp_path / "run-a")
+        with pytest.raises(ArchiveError, match=r"b.zip: member 'b.bin': reading it takes the run's archives \(nested "
+                                               r"ones included\) past the limit of 1000000 bytes in total"):
+            extract_archive(second, tmp_path / "run-b")

@@ -451,7 +451,7 @@ def test_results_io_imports_nothing_of_the_application():
     tree = ast.parse((ROOT / "harness" / "cosim" / "results_io.py").read_text())
     imported = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
     imported |= {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-    assert {name for name in imported if name.startswith("harness")} <= {"harness.cosim.outputs"}, imported  # generic
+    engine = {"harness.cosim.outputs", "harness.cosim.archive"}  # (the archive: model descriptions within its limits)
+    assert {name for name in imported if name.startswith("harness")} <= engine, imported  # generic
     assert imported <= {"__future__", "csv", "dataclasses", "hashlib", "inspect", "json", "math", "os", "platform",
-                        "re", "sys", "collections.abc", "importlib", "pathlib", "numpy", "fmpy",
-                        "harness.cosim.outputs"}, imported
+                        "re", "sys", "collections.abc", "importlib", "pathlib", "numpy", "fmpy", *engine}, imported
