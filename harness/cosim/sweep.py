@@ -46,6 +46,8 @@ MASTER_OPTIONS: dict[str, tuple[type, str]] = {
                        "or the source's default) delivers its value that much later"),
 }
 ENGINE_COLUMNS = {"do_steps": int, "wall_time": float, "status": str, "message": str}
+# Scenarios in one sweep: each takes about 330 bytes before anything runs, and is a row of the table
+MAX_SCENARIOS = 1_000_000
 SAMPLERS = ("sobol", "lhs", "halton", "random")
 
 
@@ -120,6 +122,8 @@ def _number(text: str, what: str) -> float:
 def _count(text: str, what: str) -> int:
     if not re.fullmatch(r"\d+", text.strip()) or int(text) < 1:
         raise SweepSpecError(f"{what}: the count {text!r} must be a whole number >= 1")
+    if int(text) > MAX_SCENARIOS:
+        raise SweepSpecError(f"{what}: the count {text!r}; allowed: at most {MAX_SCENARIOS} (scenarios in one sweep)")
     return int(text)
 
 
@@ -223,8 +227,14 @@ def _check_name(name: str) -> None:
                              f"{', '.join(MASTER_OPTIONS)}")
 
 
-def scenario_values(axes: Iterable[Axis], samples: Samples | None = None) -> list[dict]:
-    """The full product of the axes (the last varies fastest), times the sample block if any."""
+def scenario_values(axes: Iterable[Axis], samples: Samples | None = None, limit: int = MAX_SCENARIOS) -> list[dict]:
+    """The full product of the axes (the last varies fastest), times the sample block if any; at most ``limit``
+    scenarios (counted before any is made)."""
+    axes = list(axes)
+    count = math.prod(len(axis.values) for axis in axes) * (samples.count if samples is not None else 1)
+    if count > limit:
+        raise SweepSpecError(f"{count} scenarios; allowed: at most {limit} in one sweep (split it into several "
+                             "sweeps, each with its own --output)")
     blocks = [axis.points() for axis in axes]
     if samples is not None:
         blocks.append(samples.points())
@@ -342,6 +352,21 @@ def make_chunks(scenarios: list[tuple[int, dict]], size: int, source, settings, 
 def default_chunk_size(count: int, workers: int) -> int:
     """About 8 chunks per worker (so the last ones balance out), at most 50 scenarios each."""
     return max(1, min(50, math.ceil(count / (8 * max(1, workers)))))
+
+
+def check_scheduler_address(scheduler: str) -> None:
+    """``SweepSpecError`` for an address Dask cannot connect to whatever runs there (no port, unknown scheme)."""
+    try:
+        from distributed.comm import get_address_host_port, parse_address
+        from distributed.comm.registry import get_backend
+    except ImportError:
+        raise SweepRunError("--scheduler needs Dask: pip install -e '.[dask]'") from None
+    try:
+        get_backend(parse_address(scheduler)[0])
+        get_address_host_port(scheduler)
+    except (ValueError, TypeError) as error:
+        raise SweepSpecError(f"--scheduler {scheduler!r}: {error}; allowed: an address such as "
+                             "tcp://127.0.0.1:8786") from None
 
 
 def connect(scheduler: str):
