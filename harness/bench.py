@@ -25,7 +25,15 @@ import numpy as np
 
 from harness import reference
 from harness.cosim.master import Master
-from harness.cosim.outputs import save_figure, write_json
+from harness.cosim.outputs import (
+    FIGURE_SUFFIXES,
+    OutputPathError,
+    add_mkdir_option,
+    check_distinct,
+    check_output_path,
+    save_figure,
+    write_json,
+)
 from harness.scenario import approach_and_touch_system
 
 SCENARIO = "fig6"
@@ -336,10 +344,18 @@ def register_cli(subparsers) -> None:
     parser.add_argument("--from-json", type=Path, metavar="FILE",
                         help="measure nothing: print the table of, and plot, the measurements in FILE (written by "
                              "--output)")
+    add_mkdir_option(parser)
     parser.set_defaults(func=run_bench_cli)
 
 
 def run_bench_cli(args, parser) -> int:
+    try:  # before anything is measured
+        outputs = [(path, option) for path, option in ((args.output, "--output"), (args.plot, "--plot")) if path]
+        for path, option in outputs:
+            check_output_path(path, option, FIGURE_SUFFIXES if option == "--plot" else None, mkdir=args.mkdir)
+        check_distinct(outputs, [(args.from_json, "--from-json")] if args.from_json else [])
+    except OutputPathError as error:
+        parser.error(str(error))
     if args.loop:
         from harness.bench_loop import run_loop_bench
 

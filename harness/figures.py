@@ -9,7 +9,7 @@ import numpy as np
 
 from harness import reference
 from harness.cosim.master import Master
-from harness.cosim.outputs import write_text
+from harness.cosim.outputs import OutputPathError, add_mkdir_option, check_output_folder, write_text
 from harness.design import design_table
 from harness.plots import plot_approach_and_touch
 from harness.scenario import approach_and_touch_system
@@ -101,11 +101,19 @@ def write_figures(outdir: Path, names: list[str] | None = None) -> list[Path]:
 def register_cli(subparsers) -> None:
     parser = subparsers.add_parser("figures", help="write the paper's Figs. 2-6 (PNG) and Table 1 (Markdown)",
                                    description=__doc__)
-    parser.add_argument("--outdir", type=Path, default=Path("figures"), help="output folder (default figures/)")
+    parser.add_argument("--outdir", type=Path, default=DEFAULT_FOLDER, help="output folder (default figures/)")
+    add_mkdir_option(parser)
     parser.set_defaults(func=run_figures_cli)
 
 
+DEFAULT_FOLDER = Path("figures")
+
+
 def run_figures_cli(args, parser) -> int:
+    try:
+        check_output_folder(args.outdir, "--outdir", mkdir=args.mkdir or args.outdir == DEFAULT_FOLDER)
+    except OutputPathError as error:
+        parser.error(str(error))
     for path in write_figures(args.outdir):
         print(f"wrote {path}")
     return 0

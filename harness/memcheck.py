@@ -35,6 +35,7 @@ from harness.cosim.archive import read_model_description
 from harness.cosim.fmi_log import FmiLog
 from harness.cosim.fmu_cache import extract_fmu
 from harness.cosim.master import Master, System
+from harness.cosim.outputs import OutputPathError, add_mkdir_option, check_output_path, write_text
 from harness.scenario import approach_and_touch_system
 
 BASELINE_RUN = 100
@@ -261,6 +262,7 @@ def register_cli(commands) -> None:
     parser.add_argument("--step", type=float, default=1e-2, help="communication step in s (default 0.01)")
     parser.add_argument("--stop-time", type=float, default=1.0, help="simulated time in s (default 1.0)")
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    add_mkdir_option(parser)
     parser.set_defaults(func=_main)
 
 
@@ -270,9 +272,14 @@ def _main(args, parser) -> int:
                      "allowed: integers >= 1")
     if not (math.isfinite(args.step) and args.step > 0 and math.isfinite(args.stop_time) and args.stop_time > 0):
         parser.error(f"--step {args.step} and --stop-time {args.stop_time}: allowed: finite values > 0")
+    if args.json is not None:
+        try:
+            check_output_path(args.json, "--json", mkdir=args.mkdir)
+        except OutputPathError as error:
+            parser.error(str(error))
     summary = check(args.runs, args.every, args.floor_runs, args.strategy, args.step, args.stop_time,
                     out=lambda line: print(line, flush=True))
     if args.json is not None:
-        args.json.write_text(json.dumps(summary, indent=1) + "\n")
+        write_text(args.json, json.dumps(summary, indent=1) + "\n")
         print(f"wrote {args.json}")
     return 0

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from harness.cosim.outputs import write_text
+from harness.cosim.outputs import OutputPathError, add_mkdir_option, check_output_folder, write_text
 
 SCENARIOS = ("fig2", "fig3", "fig4", "fig5", "fig6")
 COLUMNS = ("time", "x1", "x2", "v", "Fc", "Q")
@@ -587,13 +587,15 @@ def register_cli(subparsers) -> None:
         default=DEFAULT_FOLDER,
         help=f"output folder (default: the repository's tests/reference, {DEFAULT_FOLDER})",
     )
+    add_mkdir_option(parser)
     parser.set_defaults(func=run_references_cli)
 
 
 def run_references_cli(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     try:
+        check_output_folder(args.outdir, "--outdir", mkdir=args.mkdir or args.outdir == DEFAULT_FOLDER)
         paths = write_references(args.outdir)
-    except OSError as error:
+    except (OSError, OutputPathError) as error:
         parser.error(f"cannot write the references: {error}")
     for path in paths:
         print(f"{path}  ({path.stat().st_size} bytes)")

@@ -24,7 +24,14 @@ from harness.cosim.cli_util import (
     positive_float,
     positive_int,
 )
-from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, atomic_path, check_distinct, check_output_path
+from harness.cosim.outputs import (
+    FIGURE_SUFFIXES,
+    OutputPathError,
+    add_mkdir_option,
+    atomic_path,
+    check_distinct,
+    check_output_path,
+)
 from harness.cosim.sweep import (
     MASTER_OPTIONS,
     SAMPLERS,
@@ -111,9 +118,7 @@ def register_cli(subparsers) -> None:
     run.add_argument("--no-map", action="store_true")
     run.add_argument("--title", default="", help="title of the map")
     run.add_argument("--no-progress", action="store_true")
-    run.add_argument("--mkdir", action="store_true",
-                     help="create the folders of the outputs that do not exist (default: an error, except for the "
-                          "default output's folder)")
+    add_mkdir_option(run)
     bench = parser.add_argument_group("benchmark")
     bench.add_argument("--bench", action="store_true",
                        help="measure throughput on the 4-step scenario against a bare FMU2Slave loop and exit")

@@ -62,8 +62,26 @@ def crash_fmu(c_fmus, tmp_path_factory) -> Path:
 _exit_status = 0
 
 
+def null_device_problem(path: str = "/dev/null") -> str | None:
+    """What is wrong with ``path`` if it is not a character device any more (a test that replaced it), else None."""
+    import os
+    import stat
+
+    try:
+        mode = os.lstat(path).st_mode
+    except OSError as error:
+        return f"{path} is gone ({error.strerror})"
+    return None if stat.S_ISCHR(mode) else f"{path} is no longer a character device (mode {stat.filemode(mode)})"
+
+
 def pytest_sessionfinish(session, exitstatus):
+    """After every test: the system's /dev/null must still be a character device (issue 24: outputs pointed at it
+    used to replace it with a regular file, as root)."""
     global _exit_status
+    problem = null_device_problem()
+    if problem is not None:
+        print(f"\nERROR: after the tests, {problem}: a test or the code under test replaced it", file=sys.stderr)
+        session.exitstatus = exitstatus = pytest.ExitCode.TESTS_FAILED
     _exit_status = int(exitstatus)
 
 

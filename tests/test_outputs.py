@@ -157,3 +157,32 @@ def test_a_fifo_reader_is_not_left_waiting(tmp_path):
         pass
     reader.join(5)
     assert got == [""]
+
+
+def test_the_session_check_of_dev_null_tells_a_character_device_from_a_replaced_one(tmp_path):
+    """tests/conftest.py ends every run with this check on the system's /dev/null."""
+    from conftest import null_device_problem
+
+    assert null_device_problem("/dev/null") is None
+    (tmp_path / "replaced").write_text("")
+    assert "is no longer a character device (mode -rw" in null_device_problem(str(tmp_path / "replaced"))
+    assert "is gone" in null_device_problem(str(tmp_path / "missing"))
+    assert null_device_problem(str(char_device(tmp_path / "null"))) is None
+
+
+@pytest.mark.parametrize("command", [["references", "--outdir", "{missing}"], ["figures", "--outdir", "{missing}"],
+                                     ["bench", "--quick", "--output", "{missing}/b.json"],
+                                     ["bench", "--quick", "--plot", "{missing}/b.png"],
+                                     ["memcheck", "--runs", "1", "--json", "{missing}/m.json"],
+                                     ["sweep", "--vary", "plant.k", "100", "--output", "{missing}/s.csv"]])
+def test_every_command_that_writes_files_refuses_a_missing_folder_before_its_work(tmp_path, command):
+    import subprocess
+    import sys
+
+    missing = tmp_path / "typo"
+    args = [part.format(missing=missing) for part in command]
+    done = subprocess.run([sys.executable, "-m", "harness", *args], cwd=tmp_path, capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=60)
+    assert_clean_failure(done, 2)
+    assert f"{str(missing)!r}" in done.stderr and "does not exist; create it, or give --mkdir" in done.stderr
+    assert not missing.exists() and done.stdout == ""

@@ -184,6 +184,29 @@ def check_output_path(path: Path | str, option: str, suffixes: tuple[str, ...] |
     return path
 
 
+def check_output_folder(path: Path | str, option: str, mkdir: bool = False) -> Path:
+    """``path`` if files can be written into it: an existing folder, or (with ``mkdir``) one that can be made;
+    otherwise an ``OutputPathError`` naming ``option``."""
+    path = Path(path)
+    if path.is_dir():
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise OutputPathError(f"{option} {str(path)!r}: the folder is not writable")
+        return path
+    if os.path.lexists(path):
+        raise OutputPathError(f"{option} {str(path)!r} is not a folder")
+    if not mkdir:
+        raise OutputPathError(f"{option} {str(path)!r}: the folder does not exist; create it, or give --mkdir")
+    check_output_path(path / "file", option, mkdir=True)  # where it would be made
+    return path
+
+
+def add_mkdir_option(parser) -> None:
+    """``--mkdir``, the same for every command that writes files."""
+    parser.add_argument("--mkdir", action="store_true",
+                        help="create the folders of the outputs that do not exist (default: an error, except for "
+                             "the default output's folder)")
+
+
 def _file_keys(path: Path) -> set:
     keys = {("path", os.path.realpath(path))}
     try:

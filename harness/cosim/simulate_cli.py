@@ -29,7 +29,13 @@ from harness.cosim.cli_util import (
     timeout_seconds,
 )
 from harness.cosim.master import MAX_STEPS, Master, MasterError, StartValueError, System
-from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, check_distinct, check_output_path
+from harness.cosim.outputs import (
+    FIGURE_SUFFIXES,
+    OutputPathError,
+    add_mkdir_option,
+    check_distinct,
+    check_output_path,
+)
 from harness.cosim.results_io import column_types, column_units, units_path, write_csv, write_stats_json
 from harness.cosim.system_cli import (
     EVENT_SYNTAX,
@@ -146,9 +152,7 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--plot", type=Path, help="write the figure, .png, .pdf or .svg (default: the CSV's name "
                                                   "with .png)")
     parser.add_argument("--no-plot", action="store_true", help="write no figure")
-    parser.add_argument("--mkdir", action="store_true",
-                        help="create the folders of the outputs that do not exist (default: an error, except for "
-                             "the default output's folder)")
+    add_mkdir_option(parser)
     parser.set_defaults(func=run_simulate_cli, application=application)
 
 
