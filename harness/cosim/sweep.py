@@ -8,9 +8,10 @@ names are ``instance.variable`` (a start value of that instance) or one of the m
 scenario's system from a *source* (``SystemSource`` here; ``harness.scenario_sweep`` for that system), so
 this module knows nothing of contact.
 
-Scenarios run in chunks, on a local process pool (``forkserver`` where available: its workers end with
-``os._exit``, so an abort in interpreter finalization cannot touch them) or on a Dask cluster.  Each finished
-chunk is appended to the CSV table at once; ``resume=True`` reads it back and runs only what is missing.
+Scenarios run in chunks on worker processes (``harness.cosim.sweep_workers``: a local pool, or a child of
+each Dask worker), a crash charged to the scenario that caused it.  Each finished chunk is appended at once to
+``NAME.incomplete.csv``, renamed onto the table when the sweep is done (``Table``); ``resume=True`` reads it
+back, checks every row against the sweep, and runs only what is missing.
 """
 
 from __future__ import annotations
