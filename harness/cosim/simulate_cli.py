@@ -28,6 +28,7 @@ from harness.cosim.cli_util import (
     positive_int,
     timeout_seconds,
 )
+from harness.cosim.instances.integrators import DEFAULT_RELATIVE_TOLERANCE, METHODS, IntegratorOptions
 from harness.cosim.master import MAX_STEPS, Master, MasterError, StartValueError, System
 from harness.cosim.outputs import (
     FIGURE_SUFFIXES,
@@ -36,10 +37,18 @@ from harness.cosim.outputs import (
     check_distinct,
     check_output_path,
 )
-from harness.cosim.results_io import column_types, column_units, units_path, write_csv, write_stats_json
+from harness.cosim.results_io import (
+    column_types,
+    column_units,
+    instances_document,
+    units_path,
+    write_csv,
+    write_stats_json,
+)
 from harness.cosim.system_cli import (
     EVENT_SYNTAX,
     SpecError,
+    check_interfaces,
     check_system,
     model_variables,
     outputs_of,
@@ -47,7 +56,9 @@ from harness.cosim.system_cli import (
     parse_qualified,
     plain_system,
     with_events,
+    with_interfaces,
 )
+from harness.cosim.variables import family
 
 MAX_EVENT_LINES = 20  # events listed one a line by the generic summary
 # Without --max-steps, a run whose recorded result would take more memory than this is refused before it starts
@@ -133,6 +144,17 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--tolerance", type=positive_float, default=1e-10,
                         help="event-time tolerance, smaller than the step (default 1e-10 s)")
     parser.add_argument("--fixed-step", action="store_true", help="no event location: a plain fixed-step master")
+    parser.add_argument("--allow-nan", action="store_true",
+                        help="go on when an output is NaN (default: the run stops there, naming the output and time)")
+    parser.add_argument("--model-exchange", action="append", default=[], metavar="NAME",
+                        help="run instance NAME through its FMU's Model Exchange interface, integrated by the master "
+                             "(repeatable; default: Co-Simulation where the FMU has it, else Model Exchange)")
+    parser.add_argument("--integrator", choices=METHODS, default="cvode",
+                        help="the ODE solver of Model Exchange instances: cvode (SUNDIALS CVODE, BDF) or scipy "
+                             "(solve_ivp, DOP853); both locate the FMUs' event indicators (default cvode)")
+    parser.add_argument("--relative-tolerance", type=positive_float, metavar="RTOL",
+                        help="relative tolerance of that solver (default: the FMU's DefaultExperiment tolerance, "
+                             f"else {DEFAULT_RELATIVE_TOLERANCE:g})")
     parser.add_argument("--max-steps", type=positive_int, default=None, metavar="N",
                         help=f"refuse a run that takes more communication steps (default {MAX_STEPS}, and a "
                              f"result of at most {RESULT_BYTES_LIMIT >> 30} GiB in memory; given, only N counts)")
@@ -278,7 +300,8 @@ def _selected(values, columns: list[str] | None):
 def _write_result(path: Path, values, plan: _Plan) -> None:
     """The CSV and, beside it, its units and types (``<name>.units.json``)."""
     values = _selected(values, plan.columns)
-    write_csv(path, values, units=column_units(values, plan.system), types=column_types(values, plan.system))
+    write_csv(path, values, units=column_units(values, plan.system), types=column_types(values, plan.system),
+              instances=instances_document(plan.system))
 
 
 def _write_partial(args, result, plan: _Plan) -> str:
@@ -292,6 +315,27 @@ def _write_partial(args, result, plan: _Plan) -> str:
         return f"the results recorded until then could not be written to {partial}: {error}"
     return (f"the results recorded until then (t = {float(result.values['time'][-1])!r} s) are in {partial} "
             "(incomplete)")
+
+
+def _write_complete(args, values, plan: _Plan) -> None:
+    """The complete result as --output; what an earlier stopped run left (<output>.incomplete.csv and its units
+    sidecar) is removed: this run supersedes it."""
+    _write_result(args.output, values, plan)
+    stale = _incomplete_path(args.output)
+    stale.unlink(missing_ok=True)
+    units_path(stale).unlink(missing_ok=True)
+
+
+def _write_kept(args, result, plan: _Plan) -> str:
+    """What a run that failed or was stopped recorded: the CSV itself where every step was taken (an FMU that
+    failed or hung while it was closed), else <output>.incomplete.csv; the line telling the user."""
+    if result is not None and result.complete and len(result.values):
+        try:
+            _write_complete(args, result.values, plan)
+        except OSError as error:
+            return f"the complete results could not be written to {args.output}: {error}"
+        return f"every step was taken: the results are in {args.output}"
+    return _write_partial(args, result, plan)
 
 
 def run_simulate_cli(args, parser) -> int:
@@ -355,7 +399,9 @@ def _plan(args, start_values, folders) -> _Plan:
     time_events = [parse_qualified(text, "--time-event") for text in args.time_event]
     hints = [parse_qualified(text, "--event-hint") for text in args.event_hint]
     system, form = _system(args, start_values, folders)
+    system = with_interfaces(system, args.model_exchange)
     variables = model_variables(system)
+    check_interfaces(system)
     system = _texts_as_given(system, variables, args.start_values)
     if form == "default":
         args.application.check_default_system(args, system, variables, start_values)
@@ -374,7 +420,8 @@ def _plan(args, start_values, folders) -> _Plan:
     note = (f"note: the FMUs lack {', '.join(lacking)}: a generic summary and figure instead of the "
             "application's") if lacking and form == "default" else None
     real_outputs = [f"{instance}.{v.name}" for instance, declared in variables.items()
-                    for v in declared.values() if v.causality == "output" and v.type == "Real"]
+                    for v in declared.values() if v.causality == "output" and family(v.type) == "real"
+                    and not v.dimensions]
     return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note, variables)
 
 
@@ -385,7 +432,9 @@ def _run(args, parser, signals, folders) -> int:
         system = plan.system
         _check_inputs_kept(args, system)
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
-                        timeout=args.timeout, max_steps=args.max_steps or MAX_STEPS)
+                        timeout=args.timeout, max_steps=args.max_steps or MAX_STEPS,
+                        integrator=IntegratorOptions(args.integrator, args.relative_tolerance),
+                        allow_nan=args.allow_nan)
         master.check_run(args.start_time, args.stop_time)
         check_run_length(args.start_time, args.stop_time)
         _check_result_size(args, master, system, plan.variables)
@@ -393,11 +442,12 @@ def _run(args, parser, signals, folders) -> int:
         parser.error(str(error))
 
     def hang(error: MasterError) -> None:
-        """An FMU call that never returns: write what was recorded, clean up and end the process."""
+        """An FMU call that never returns: write what was recorded (all of it, where the run had finished and an
+        FMU hangs while it is closed), clean up and end the process."""
         code = signals.exit_code if signals is not None and signals.received is not None else 1
         print(f"error: {error}", file=sys.stderr)
         try:
-            print(_write_partial(args, error.result, plan), file=sys.stderr)
+            print(_write_kept(args, error.result, plan), file=sys.stderr)
         finally:
             master.remove_extracted()
             for folder in folders:
@@ -421,7 +471,7 @@ def _run(args, parser, signals, folders) -> int:
         except MasterError as error:
             if args.fmi_logging and error.result is not None:  # the error names the messages worse than OK
                 _print_log(args, error.result.messages)
-            told = _write_partial(args, error.result, plan)
+            told = _write_kept(args, error.result, plan)
             if args.stats_json:
                 write_stats_json(args.stats_json, error.result, master, args.start_time, args.stop_time,
                                  error=str(error))
@@ -452,10 +502,7 @@ def _print_log(args, messages) -> None:
 
 
 def _write_outputs(args, result, plan: _Plan, master) -> None:
-    _write_result(args.output, result.values, plan)
-    stale = _incomplete_path(args.output)  # what an earlier stopped run left: this run supersedes it
-    stale.unlink(missing_ok=True)
-    units_path(stale).unlink(missing_ok=True)
+    _write_complete(args, result.values, plan)
     if args.stats_json:  # before the summary: a summary that cannot be printed loses no file
         write_stats_json(args.stats_json, result, master, args.start_time, args.stop_time)
     stats = result.statistics
@@ -469,6 +516,9 @@ def _write_outputs(args, result, plan: _Plan, master) -> None:
         for line in args.application.summary(values):
             print(f"  {line}")
     print(f"  doStep calls: {stats.do_step_calls}; rollbacks: {stats.rollbacks}")
+    if stats.derivative_calls:
+        print(f"  Model Exchange, integrated by the master ({args.integrator}): derivative evaluations "
+              f"{stats.derivative_calls}")
     if not plan.own:
         kinds = [event.kind for event in stats.events]
         print(f"  events: {kinds.count('state')} state, {kinds.count('time')} time")
