@@ -13,6 +13,7 @@ import argparse
 import tempfile
 from pathlib import Path
 
+from harness.cosim.archive import ArchiveError
 from harness.cosim.cli_util import Once, parse_start_values, positive_int
 from harness.cosim.sweep import Settings, SweepSpecError
 from harness.cosim.sweep_cli import (
@@ -106,19 +107,30 @@ def run_sweep_cli(args, parser) -> int:
         from harness.sweep_bench import run_bench
 
         return run_bench(args.bench_scenarios, args.context)
-    try:
-        source, settings, values, variables = build(args)
-    except (SweepSpecError, argparse.ArgumentTypeError, ValueError) as error:
-        parser.error(str(error))
-    from harness.cosim.connections import unit_of
-    from harness.outcomes import contact_outcomes
-    from harness.sweep_report import draw_map, summary
 
-    units = {f"{instance}.{name}": unit_of(v) for instance, declared in variables.items()
-             for name, v in declared.items()}
-    strategy = "" if any("strategy" in v for v in values[:1]) else \
-        f", strategy {4 if args.strategy is None else args.strategy}" if args.ssp is None else ""
-    title = args.title if args.title is not None else default_title(f"approach and touch{strategy}", len(values),
-                                                                    settings)
-    return run_sweep(args, parser, source, settings, values, contact_outcomes,
-                     lambda result, path: draw_map(result, path, title, units, settings.stop_time), summary)
+    def prepare():
+        try:
+            source, settings, values, variables = build(args)
+        except (SweepSpecError, ArchiveError, argparse.ArgumentTypeError, ValueError) as error:
+            parser.error(str(error))
+        from harness.cosim.connections import unit_of
+        from harness.outcomes import contact_outcomes
+        from harness.sweep_report import draw_map, summary
+
+        units = {f"{instance}.{name}": unit_of(v) for instance, declared in variables.items()
+                 for name, v in declared.items()}
+        strategy = "" if any("strategy" in v for v in values[:1]) else \
+            f", strategy {4 if args.strategy is None else args.strategy}" if args.ssp is None else ""
+        title = args.title if args.title is not None else default_title(f"approach and touch{strategy}",
+                                                                        len(values), settings)
+        return (source, settings, values, contact_outcomes,
+                lambda result, path: draw_map(result, path, title, units, settings.stop_time), summary)
+
+    inputs = [(args.ssp, "--ssp")] if args.ssp is not None else [(args.plant_fmu, "--plant-fmu"),
+                                                                (args.controller_fmu, "--controller-fmu")]
+    try:
+        return run_sweep(args, parser, prepare, inputs)
+    finally:
+        scratch = getattr(args, "_scratch", None)
+        if scratch is not None:
+            scratch.cleanup()

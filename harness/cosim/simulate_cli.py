@@ -19,21 +19,38 @@ import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from harness.cosim.archive import ArchiveError, Limits, run_budget
 from harness.cosim.cli_util import (
     Once,
     VersionAction,
+    accept_negative_values,
+    check_run_length,
     finite_float,
     parse_start_values,
     positive_float,
     positive_int,
+    timeout_seconds,
 )
 from harness.cosim.connections import unit_of
 from harness.cosim.experiment import ExperimentError, choose, describe, fmu_settings
 from harness.cosim.instances.integrators import DEFAULT_RELATIVE_TOLERANCE, METHODS, IntegratorOptions
 from harness.cosim.master import MAX_STEPS, Master, MasterError, StartValueError, System, settable
-from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, check_output_path
+from harness.cosim.outputs import (
+    FIGURE_SUFFIXES,
+    OutputPathError,
+    add_mkdir_option,
+    check_distinct,
+    check_output_path,
+)
 from harness.cosim.progress import ProgressLine
-from harness.cosim.results_io import column_types, column_units, instances_document, write_csv, write_stats_json
+from harness.cosim.results_io import (
+    column_types,
+    column_units,
+    instances_document,
+    units_path,
+    write_csv,
+    write_stats_json,
+)
 from harness.cosim.system_cli import (
     EVENT_SYNTAX,
     SpecError,
@@ -56,6 +73,10 @@ from harness.cosim.system_cli import (
 from harness.cosim.variables import family
 
 MAX_EVENT_LINES = 20  # events listed one a line by the generic summary
+# Without --max-steps, a run whose recorded result would take more memory than this is refused before it starts
+# (measured: about 46 bytes per value and row while the master records, 650 per row for 14 columns).
+RESULT_BYTES_LIMIT = 2 << 30
+BYTES_PER_VALUE = 48
 
 
 class Application:
@@ -107,6 +128,7 @@ GENERIC = Application()
 def register_cli(subparsers, application: Application = GENERIC, description: str | None = None,
                  help: str = "co-simulate FMUs, locating state and time events") -> None:
     parser = subparsers.add_parser("simulate", help=help, description=description or __doc__)
+    accept_negative_values(parser)  # --start-values plant.x -1e-3
     parser.add_argument("--version", action=VersionAction)
     application.add_arguments(parser)
     parser.add_argument("--ssp", type=Path, action=Once, metavar="FILE",
@@ -163,9 +185,10 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--relative-tolerance", type=positive_float, action=Once, metavar="RTOL",
                         help="relative tolerance of that solver (default: the FMU's DefaultExperiment tolerance, "
                              f"else {DEFAULT_RELATIVE_TOLERANCE:g})")
-    parser.add_argument("--max-steps", type=positive_int, action=Once, default=MAX_STEPS, metavar="N",
-                        help=f"refuse a run that takes more communication steps (default {MAX_STEPS})")
-    parser.add_argument("--timeout", type=positive_float, action=Once, metavar="SECONDS",
+    parser.add_argument("--max-steps", type=positive_int, action=Once, default=None, metavar="N",
+                        help=f"refuse a run that takes more communication steps (default {MAX_STEPS}, and a "
+                             f"result of at most {RESULT_BYTES_LIMIT >> 30} GiB in memory; given, only N counts)")
+    parser.add_argument("--timeout", type=timeout_seconds, action=Once, metavar="SECONDS",
                         help="stop a run that takes longer (wall-clock); what was recorded is written to "
                              "<output>.incomplete.csv")
     parser.add_argument("--output", "--output-file", dest="output", type=Path, action=Once,
@@ -182,6 +205,7 @@ def register_cli(subparsers, application: Application = GENERIC, description: st
     parser.add_argument("--plot", type=Path, action=Once,
                         help="write the figure, .png, .pdf or .svg (default: the CSV's name with .png)")
     parser.add_argument("--no-plot", action="store_true", help="write no figure")
+    add_mkdir_option(parser)
     parser.set_defaults(func=run_simulate_cli, application=application)
 
 
@@ -189,9 +213,12 @@ def _incomplete_path(output: Path) -> Path:
     return output.with_name(output.stem + ".incomplete.csv")
 
 
-def _check_outputs(args) -> None:
-    """Every output path checked before anything runs (``OutputPathError``, a usage error)."""
-    paths = [(args.output, "--output", None), (_incomplete_path(args.output), "--output (its .incomplete.csv)", None)]
+def _outputs(args) -> list[tuple[Path, str, tuple | None]]:
+    """Every file the command may write: (path, the option it comes from, the suffixes allowed)."""
+    incomplete = _incomplete_path(args.output)
+    paths = [(args.output, "--output", None), (units_path(args.output), "--output (its units sidecar)", None),
+             (incomplete, "--output (its .incomplete.csv)", None),
+             (units_path(incomplete), "--output (the units sidecar of its .incomplete.csv)", None)]
     if args.stats_json:
         paths.append((args.stats_json, "--stats-json", None))
     if not args.no_plot:
@@ -199,13 +226,40 @@ def _check_outputs(args) -> None:
             paths.append((args.plot, "--plot", FIGURE_SUFFIXES))
         else:
             paths.append((args.output.with_suffix(".png"), "--output (its figure)", FIGURE_SUFFIXES))
-    seen = {}
+    return paths
+
+
+def _check_outputs(args) -> None:
+    """Every output path checked before anything runs (``OutputPathError``, a usage error): each one writable,
+    in a folder that exists (or --mkdir, or the default output's folder, which is created), no two the same."""
+    created = {args.application.default_output.parent.absolute()} if args.output == args.application.default_output \
+        else set()
+    paths = _outputs(args)
     for path, option, suffixes in paths:
-        check_output_path(path, option, suffixes)
-        key = path.absolute()
-        if key in seen:
-            raise OutputPathError(f"{option} and {seen[key]} are the same file {str(path)!r}")
-        seen[key] = option
+        check_output_path(path, option, suffixes, mkdir=args.mkdir or path.absolute().parent in created)
+    check_distinct([(path, option) for path, option, _ in paths])
+
+
+def _check_inputs_kept(args, system: System) -> None:
+    """No output is an input of the run (the SSP file, an FMU): ``OutputPathError``."""
+    inputs = [(args.ssp, "--ssp")] if args.ssp is not None else []
+    inputs += [(instance.fmu, f"the FMU of {instance.name}") for instance in system.instances
+               if args.ssp is None]  # (an SSP's FMUs are extracted copies)
+    check_distinct([(path, option) for path, option, _ in _outputs(args)], inputs)
+
+
+def _check_result_size(args, master: Master, system: System, variables: dict) -> None:
+    """Without --max-steps: the recorded result must fit ``RESULT_BYTES_LIMIT`` (``ValueError`` naming it)."""
+    if args.max_steps is not None:
+        return
+    columns = 1 + len(outputs_of(variables))
+    rows = master.steps_needed(args.start_time, args.stop_time) + 1
+    size = rows * columns * BYTES_PER_VALUE
+    if size > RESULT_BYTES_LIMIT:
+        raise ValueError(f"the run takes {rows - 1:.6g} communication steps: its result ({rows:.6g} rows of "
+                         f"{columns} values) would take about {size / 1e9:.3g} GB of memory, above the limit of "
+                         f"{RESULT_BYTES_LIMIT >> 30} GiB; allowed: a larger --step or a shorter run, or --max-steps "
+                         f"N to run up to N steps whatever the size")
 
 
 class _Signals:
@@ -266,6 +320,7 @@ class _Plan:
     experiment: str | None = None  # where start, stop and step came from (told in the summary)
     units: dict = field(default_factory=dict)  # column -> unit, for the generic figure
     integers: frozenset = frozenset()  # Integer and Enumeration outputs (whole-number ticks in the figure)
+    variables: dict | None = None  # {instance: {name: ModelVariable}} of the FMUs
 
 
 def _selected(values, columns: list[str] | None):
@@ -296,12 +351,21 @@ def _write_partial(args, result, plan: _Plan) -> str:
             "(incomplete)")
 
 
+def _write_complete(args, values, plan: _Plan) -> None:
+    """The complete result as --output; what an earlier stopped run left (<output>.incomplete.csv and its units
+    sidecar) is removed: this run supersedes it."""
+    _write_result(args.output, values, plan)
+    stale = _incomplete_path(args.output)
+    stale.unlink(missing_ok=True)
+    units_path(stale).unlink(missing_ok=True)
+
+
 def _write_kept(args, result, plan: _Plan) -> str:
     """What a run that failed or was stopped recorded: the CSV itself where every step was taken (an FMU that
     failed or hung while it was closed), else <output>.incomplete.csv; the line telling the user."""
     if result is not None and result.complete and len(result.values):
         try:
-            _write_result(args.output, result.values, plan)
+            _write_complete(args, result.values, plan)
         except OSError as error:
             return f"the complete results could not be written to {args.output}: {error}"
         return f"every step was taken: the results are in {args.output}"
@@ -311,12 +375,14 @@ def _write_kept(args, result, plan: _Plan) -> str:
 def run_simulate_cli(args, parser) -> int:
     try:
         _check_outputs(args)
-    except OutputPathError as error:
+        limits = Limits.from_environment()
+    except (OutputPathError, ArchiveError) as error:
         parser.error(str(error))
     signals = _Signals() if threading.current_thread() is threading.main_thread() else None
     folders: list[tempfile.TemporaryDirectory] = []  # the SSP's extracted FMUs
     try:
-        return _run(args, parser, signals, folders)
+        with run_budget(limits):  # the SSP, the FMUs in it and every FMU's members: one budget
+            return _run(args, parser, signals, folders)
     finally:
         for folder in folders:
             folder.cleanup()
@@ -478,7 +544,7 @@ def _plan(args, folders) -> _Plan:
     integers = frozenset(f"{instance}.{v.name}" for instance, declared in variables.items()
                          for v in declared.values() if v.causality == "output" and family(v.type) == "integer")
     return _Plan(system, columns, columns if columns is not None else real_outputs, not lacking, note,
-                 planned.experiment, units, integers)
+                 planned.experiment, units, integers, variables)
 
 
 
@@ -486,12 +552,15 @@ def _run(args, parser, signals, folders) -> int:
     try:
         plan = _plan(args, folders)
         system = plan.system
+        _check_inputs_kept(args, system)
         progress = ProgressLine(args.start_time, args.stop_time) if sys.stderr.isatty() else None
         master = Master(system, step=args.step, tolerance=args.tolerance, fixed_step=args.fixed_step,
-                        timeout=args.timeout, max_steps=args.max_steps,
+                        timeout=args.timeout, max_steps=args.max_steps or MAX_STEPS,
                         integrator=IntegratorOptions(args.integrator, args.relative_tolerance),
                         allow_nan=args.allow_nan, reuse_instances=not args.no_reuse, progress=progress)
         master.check_run(args.start_time, args.stop_time)
+        check_run_length(args.start_time, args.stop_time)
+        _check_result_size(args, master, system, plan.variables)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
 
@@ -579,7 +648,7 @@ def _figure_title(args, system: System, mode: str) -> str:
 
 
 def _write_outputs(args, result, plan: _Plan, master) -> None:
-    _write_result(args.output, result.values, plan)
+    _write_complete(args, result.values, plan)
     if args.stats_json:  # before the summary: a summary that cannot be printed loses no file
         write_stats_json(args.stats_json, result, master, args.start_time, args.stop_time)
     stats = result.statistics

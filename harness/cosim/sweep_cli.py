@@ -15,22 +15,43 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
+import signal
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
-from harness.cosim.cli_util import Once, finite_float, plural, positive_float, positive_int
+from harness.cosim.archive import ArchiveError, Limits, run_budget
+from harness.cosim.cli_util import (
+    Once,
+    accept_negative_values,
+    check_run_length,
+    finite_float,
+    plural,
+    positive_float,
+    positive_int,
+)
+from harness.cosim.outputs import (
+    FIGURE_SUFFIXES,
+    OutputPathError,
+    add_mkdir_option,
+    atomic_path,
+    check_distinct,
+    check_output_path,
+)
 from harness.cosim.sweep import (
     MASTER_OPTIONS,
     SAMPLERS,
     Samples,
     Settings,
+    SweepRunError,
     SweepSpecError,
     SystemSource,
     check_names,
-    default_context,
+    check_scheduler_address,
+    incomplete_path,
     latency_input_of,
+    meta_path,
     nominal_value,
     parse_sample,
     parse_vary,
@@ -40,14 +61,28 @@ from harness.cosim.sweep import (
     write_parquet,
 )
 from harness.cosim.sweep_outcomes import KINDS, OUTCOME_SYNTAX, Outcomes, OutcomeSpecError, outcome, parse_outcome
+from harness.cosim.sweep_workers import WorkerError, default_context
 
 DEFAULT_OUTPUT = Path("results") / "sweep.csv"
 
 
 def _value_parser(parser: argparse.ArgumentParser) -> None:
-    # specs such as -5%:+5%:11 or -1:1:3 start with "-": take anything that starts with "-" and a digit as a
-    # value, not as an option (argparse does so for plain negative numbers only)
-    parser._negative_number_matcher = re.compile(r"^-\.?\d")
+    accept_negative_values(parser)  # specs such as -5%:+5%:11 or -1:1:3, values such as -1e-3
+
+
+def usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread (a BaseException, as KeyboardInterrupt: nothing on the way swallows it)."""
+
+
+def _terminate(number, frame) -> None:
+    raise Terminated
 
 
 def add_vary_arguments(parser: argparse.ArgumentParser) -> None:
@@ -72,13 +107,14 @@ def add_master_arguments(group, start: str = "0 s", stop: str = "1 s", step: str
                        help=f"communication step (default {step})")
     group.add_argument("--tolerance", type=positive_float, action=Once, default=1e-10, help="default 1e-10 s")
     group.add_argument("--fixed-step", action="store_true", help="no event location")
-    group.add_argument("--latency", type=float, action=Once, default=0.0, help="detection latency [s] (default 0)")
+    group.add_argument("--latency", type=finite_float, action=Once, default=0.0,
+                       help="detection latency [s] (default 0)")
 
 
 def add_run_arguments(parser: argparse.ArgumentParser, default_output: Path = DEFAULT_OUTPUT) -> None:
     run = parser.add_argument_group("where it runs, what it writes")
-    run.add_argument("--workers", type=positive_int, action=Once, default=os.cpu_count() or 1,
-                     help=f"local worker processes (default {os.cpu_count() or 1})")
+    run.add_argument("--workers", type=positive_int, action=Once, default=usable_cores(),
+                     help=f"local worker processes, at most the number of cores (default {usable_cores()})")
     run.add_argument("--scheduler", action=Once, metavar="ADDRESS",
                      help="run on a Dask cluster, e.g. tcp://127.0.0.1:8786")
     run.add_argument("--chunk-size", type=positive_int, action=Once,
@@ -93,6 +129,7 @@ def add_run_arguments(parser: argparse.ArgumentParser, default_output: Path = DE
     run.add_argument("--title", action=Once, default=None,
                      help="title of the map (default: what was swept, the time span, the step)")
     run.add_argument("--no-progress", action="store_true")
+    add_mkdir_option(run)
 
 
 def settable_name(variables: dict, option: str):
@@ -114,6 +151,10 @@ def settable_name(variables: dict, option: str):
 
 def scenario_list(args, source, settings: Settings, qualified=lambda name: name) -> list[dict]:
     """The scenarios the options describe (``SweepSpecError`` if they are bad)."""
+    try:
+        check_run_length(settings.start_time, settings.stop_time)
+    except ValueError as error:
+        raise SweepSpecError(str(error)) from None
     if not args.latency >= 0:
         raise SweepSpecError(f"--latency {args.latency!r}; allowed: a time >= 0 s")
     axes = [parse_vary(qualified(name), text) for name, text in args.vary]
@@ -133,27 +174,99 @@ def scenario_list(args, source, settings: Settings, qualified=lambda name: name)
     return values
 
 
-def run_sweep(args, parser, source, settings: Settings, values: list[dict], measure, draw, summary) -> int:
-    """Run the sweep and report it: the table, Parquet if possible, the map (``draw(result, path)``) and the
-    summary (``summary(result)``, a few lines)."""
-    where = f"Dask scheduler {args.scheduler}" if args.scheduler else plural(args.workers, "local worker")
-    print(f"{plural(len(values), 'scenario')} on {where}; table: {args.output}", file=sys.stderr)
+def run_sweep(args, parser, prepare, inputs) -> int:
+    """Check, run and report a sweep: the workers, the scheduler's address and every output (and that none is an
+    input: ``inputs``, (path, option) pairs) before anything runs or is written; then, within one archive budget,
+    ``prepare()`` -> (source, settings, values, measure, draw, summary), the sweep, the table, Parquet if
+    possible, the map (``draw(result, path)``, written atomically) and the summary.  SIGTERM and SIGINT leave the
+    table as it was and the finished scenarios in its .incomplete.csv (``--resume`` continues)."""
+    previous = signal.signal(signal.SIGTERM, _terminate) if threading.current_thread() is threading.main_thread() \
+        else None
     try:
-        result = sweep(source, values, measure, settings, args.output, workers=args.workers,
-                       scheduler=args.scheduler, resume=args.resume, chunk_size=args.chunk_size,
-                       progress=not args.no_progress, context=args.context)
-    except SweepSpecError as error:
-        parser.error(str(error))
+        return _run_sweep(args, parser, prepare, inputs)
+    except Terminated:
+        print(f"stopped by SIGTERM: {_kept(args)}", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
-        print(f"interrupted: the finished scenarios are in {args.output}; --resume continues", file=sys.stderr)
+        print(f"interrupted: {_kept(args)}", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _kept(args) -> str:
+    partial = incomplete_path(args.output)
+    if partial.exists():
+        return f"the finished scenarios are in {partial}; --resume continues ({args.output} is as it was)"
+    return f"nothing was run; {args.output} is as it was"
+
+
+def _outputs(args) -> list[tuple[Path, str, tuple | None]]:
+    """Every file the sweep may write: (path, the option it comes from, the suffixes allowed)."""
+    table = args.output
+    paths = [(table, "--output", None), (meta_path(table), "--output (its .sweep.json)", None),
+             (incomplete_path(table), "--output (its .incomplete.csv, the table until it is done)", None),
+             (meta_path(incomplete_path(table)), "--output (the .sweep.json of its .incomplete.csv)", None),
+             (table.with_suffix(".parquet"), "--output (its .parquet)", None)]
+    if not args.no_map:
+        if args.map is not None:
+            paths.append((args.map, "--map", FIGURE_SUFFIXES))
+        else:
+            paths.append((table.with_suffix(".png"), "--output (its map)", FIGURE_SUFFIXES))
+    return paths
+
+
+def _check_outputs(args, inputs) -> None:
+    created = {DEFAULT_OUTPUT.parent.absolute()} if args.output == DEFAULT_OUTPUT else set()
+    paths = _outputs(args)
+    for path, option, suffixes in paths:
+        check_output_path(path, option, suffixes, mkdir=args.mkdir or path.absolute().parent in created)
+    check_distinct([(path, option) for path, option, _ in paths], inputs)
+
+
+def _check_workers(args) -> None:
+    cores = usable_cores()
+    if args.scheduler is None and args.workers > cores:
+        raise SweepSpecError(f"--workers {args.workers}: this machine has {plural(cores, 'usable core')}; allowed: 1 "
+                             f"to {cores} (more processes than cores only take memory; for more, --scheduler)")
+
+
+def _run_sweep(args, parser, prepare, inputs) -> int:
+    try:
+        _check_workers(args)
+        if args.scheduler is not None:
+            check_scheduler_address(args.scheduler)
+        _check_outputs(args, inputs)
+        limits = Limits.from_environment()
+    except (SweepSpecError, OutputPathError, ArchiveError) as error:
+        parser.error(str(error))
+    except SweepRunError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    with run_budget(limits):  # an SSP and the FMUs in it: one budget (each worker process has its own)
+        source, settings, values, measure, draw, summary = prepare()
+        where = f"Dask scheduler {args.scheduler}" if args.scheduler else plural(args.workers, "local worker")
+        print(f"{plural(len(values), 'scenario')} on {where}; table: {args.output}", file=sys.stderr)
+        try:
+            result = sweep(source, values, measure, settings, args.output, workers=args.workers,
+                           scheduler=args.scheduler, resume=args.resume, chunk_size=args.chunk_size,
+                           progress=not args.no_progress, context=args.context)
+        except SweepSpecError as error:
+            parser.error(str(error))
+        except (SweepRunError, WorkerError) as error:
+            print(f"error: {error}; {_kept(args)}", file=sys.stderr)
+            return 1
     print(f"wrote {args.output} ({plural(len(result.rows), 'scenario')}, {result.ran} run now, "
           f"{result.seconds:.1f} s)")
     parquet = args.output.with_suffix(".parquet")
     if write_parquet(result, parquet):
         print(f"wrote {parquet}")
     if not args.no_map:
-        print(f"wrote {draw(result, args.map or args.output.with_suffix('.png'))}")
+        target = args.map or args.output.with_suffix(".png")
+        with atomic_path(target) as temporary:  # (the temporary name keeps the suffix: the map's format)
+            draw(result, temporary)
+        print(f"wrote {target}")
     print(summary(result))
     return 0
 
@@ -300,7 +413,8 @@ def run_generic_sweep_cli(args, parser) -> int:
 
     args.application = GENERIC
     folders: list[tempfile.TemporaryDirectory] = []  # an SSP's extracted FMUs, read by the workers
-    try:
+
+    def prepare():
         try:
             planned = plan_system(args, folders)
             measure = _outcomes(args, planned.system, planned.variables)
@@ -309,7 +423,8 @@ def run_generic_sweep_cli(args, parser) -> int:
             settings = Settings(args.start_time, args.stop_time, args.step, args.tolerance, not args.fixed_step,
                                 args.latency, args.latency_input)
             values = scenario_list(args, source, settings, settable_name(planned.variables, "--vary"))
-        except (SpecError, SweepSpecError, OutcomeSpecError, argparse.ArgumentTypeError, ValueError) as error:
+        except (SpecError, SweepSpecError, OutcomeSpecError, ArchiveError, argparse.ArgumentTypeError,
+                ValueError) as error:
             parser.error(str(error))
         if planned.experiment:
             print(planned.experiment, file=sys.stderr)
@@ -317,10 +432,14 @@ def run_generic_sweep_cli(args, parser) -> int:
             print(f"warning: {mismatch}", file=sys.stderr)
         units, integers = _units(planned.variables, measure)
         title = args.title if args.title is not None else default_title(label, len(values), settings)
-        return run_sweep(args, parser, source, settings, values, measure,
-                         lambda result, path: draw_outcomes(result, list(measure.columns), path, title, units,
-                                                            integers),
-                         lambda result: generic_summary(result, measure, units))
+        return (source, settings, values, measure,
+                lambda result, path: draw_outcomes(result, list(measure.columns), path, title, units, integers),
+                lambda result: generic_summary(result, measure, units))
+
+    inputs = [(args.ssp, "--ssp")] if args.ssp is not None else [
+        (spec.partition("=")[2] or spec, "--fmu") for spec in args.fmu]
+    try:
+        return run_sweep(args, parser, prepare, inputs)
     finally:
         for folder in folders:
             folder.cleanup()

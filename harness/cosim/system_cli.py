@@ -163,14 +163,14 @@ def with_interfaces(system: System, model_exchange: list[str]) -> System:
 
 def check_interfaces(system: System) -> None:
     """Every instance's FMU has the interface it asks for (``SpecError`` naming the ones it has)."""
-    from fmpy import read_model_description
+    from harness.cosim.archive import ArchiveError, read_model_description
 
     for instance in system.instances:
         if instance.interface is None:
             continue
         try:
-            description = read_model_description(str(instance.fmu))
-        except Exception:  # noqa: BLE001 - model_variables has said why already
+            description = read_model_description(instance.fmu)
+        except ArchiveError:  # model_variables has said why already
             continue
         has = [name for name, element in ((CO_SIMULATION, description.coSimulation),
                                           (MODEL_EXCHANGE, description.modelExchange)) if element is not None]
@@ -181,8 +181,8 @@ def check_interfaces(system: System) -> None:
 
 
 def model_descriptions(system: System) -> dict[str, object]:
-    """``{instance: ModelDescription}`` of every instance (FMPy's, read from its FMU)."""
-    from fmpy import read_model_description
+    """``{instance: ModelDescription}`` of every instance (FMPy's, read from its FMU through the archive's limits)."""
+    from harness.cosim.archive import ArchiveError, check_fmu_file_name, read_model_description
 
     found = {}
     for instance in system.instances:
@@ -190,8 +190,9 @@ def model_descriptions(system: System) -> dict[str, object]:
         if not path.is_file():
             raise SpecError(f"instance {instance.name!r}: FMU file {str(path)!r} does not exist")
         try:
-            found[instance.name] = read_model_description(str(path))
-        except Exception as error:  # noqa: BLE001 - anything fmpy cannot read is not an FMU for us
+            check_fmu_file_name(path.name, f"instance {instance.name!r}")
+            found[instance.name] = read_model_description(path)
+        except ArchiveError as error:  # anything that cannot be read within the limits is not an FMU for us
             raise SpecError(f"instance {instance.name!r}: {str(path)!r} is not a readable FMU: {error}") from None
     return found
 
