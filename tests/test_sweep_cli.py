@@ -192,7 +192,7 @@ def _char_device(tmp_path: Path) -> Path:
 
 
 BAD = {
-    "missing plant FMU": (lambda d: ["--plant-fmu", d / "none.fmu"], "FMU '{d}/none.fmu' does not exist"),
+    "missing plant FMU": (lambda d: ["--plant-fmu", d / "none.fmu"], "FMU file '{d}/none.fmu' does not exist"),
     "plant FMU not a zip": (lambda d: ["--plant-fmu", (d / "x.fmu", (d / "x.fmu").write_text("no"))[0]],
                             "is not a readable FMU (not a zip archive"),
     "output is a folder": (lambda d: ["--output", d], "--output '{d}' is a folder; give a file name"),
@@ -252,7 +252,7 @@ def test_a_map_that_fails_half_way_leaves_the_previous_map(finished, tmp_path, m
     table = copy_of(finished, tmp_path)
     (tmp_path / "t.png").write_bytes(b"the previous map")
 
-    def broken(result, path, title=""):
+    def broken(result, path, *_):
         Path(path).write_bytes(b"\x89PNG half")
         raise OSError(28, "No space left on device")
 

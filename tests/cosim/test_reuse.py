@@ -300,7 +300,8 @@ def test_an_fmu_shipping_a_file_named_like_a_host_module_leaves_that_module_alon
     Master(System([Instance("plant", fmu, {"Q": 1.0})]), step=0.1).simulate(0.0, 0.2)
     assert sys.modules["numpy"] is numpy
     # nor shadow it for later imports (here, or in a process spawned from here: it gets this sys.path)
-    resources = [i for i, entry in enumerate(sys.path) if entry.endswith(os.sep + "resources")]
+    own = str(fmu_cache.load(fmu).folder / "resources")
+    resources = [i for i, entry in enumerate(sys.path) if entry == own]
     host = [i for i, entry in enumerate(sys.path) if entry == str(Path(numpy.__file__).parents[1])]
     assert host and all(i > host[0] for i in resources)
     spawned = subprocess.run([sys.executable, "-c", "import sys, json; sys.path[:] = json.loads(sys.argv[1]); "
