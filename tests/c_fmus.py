@@ -50,6 +50,7 @@ MODELS: dict[str, list[Var]] = {
     "Ramp": [Var("y", "Real", "output", 0)],
     "NanAt": [Var("y", "Real", "output", 0), Var("t_nan", "Real", "parameter", 1, 0.35)],
     "LeakyReset": [Var("count", "Integer", "output", 0)],
+    "Stair": [Var("counter", "Integer", "output", 0), Var("limit", "Integer", "parameter", 1, 10)],
     "Probe": [Var("u", "Real", "input", 0, 0.0), Var("y", "Real", "output", 1), Var("z", "Real", "local", 2)],
     "AllTypes": [Var("r_in", "Real", "input", 0, 0.0), Var("r_out", "Real", "output", 1),
                  Var("i_in", "Integer", "input", 0, 0), Var("i_out", "Integer", "output", 1),

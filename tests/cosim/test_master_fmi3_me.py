@@ -295,3 +295,14 @@ def test_time_events_of_a_model_exchange_fmu_fire_in_fixed_step_mode_too(c_fmus3
     result = Master(System([Instance("ticker", c_fmus3["Ticker3"])]), step=0.1, fixed_step=True).simulate(0.0, 1.0)
     assert [e.time for e in result.statistics.events if e.kind == "time"] == pytest.approx([0.25, 0.5, 0.75, 1.0])
     assert result.values["ticker.ticks"][-1] == 4
+
+
+def test_an_fmu_that_ends_the_simulation_at_the_end_of_its_step_keeps_its_last_row_as_fmpy_does(c_fmus):
+    """Stair (as the Reference-FMUs' one): the step from 0.9 to 1.0 counts to 10 and returns fmi2Discard with
+    fmi2Terminated; its fmi2LastSuccessfulTime is 1.0, and the result ends there with the counter at 10, as
+    FMPy's simulate_fmu records it (the master's ended at 0.9 with 9)."""
+    result = Master(System([Instance("stair", c_fmus["Stair"])]), step=0.1).simulate(0.0, 3.0)
+    assert result.complete and result.ended_by.startswith("instance 'stair' ended the simulation at t = 1.0")
+    assert result.values["time"][-1] == pytest.approx(1.0) and result.values["stair.counter"][-1] == 10
+    theirs = simulate_fmu(str(c_fmus["Stair"]), stop_time=3.0, output_interval=0.1)
+    assert theirs["time"][-1] == pytest.approx(1.0) and theirs["counter"][-1] == 10
