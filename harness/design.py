@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from harness.cosim.cli_util import Once, parse_relative, parse_start_values
+from harness.cosim.outputs import FIGURE_SUFFIXES, OutputPathError, add_mkdir_option, check_output_path, save_figure
 from harness.fmu_sources import model_module
 
 bangbang_design = model_module("bangbang_design")
@@ -184,6 +185,7 @@ def register_cli(subparsers) -> None:
                         help="draw v_a of the robust designs against the uncertainty (0 to +-10 %%, at --max-delay) "
                         "and against the delay (0 to 10 ms, at --uncertainty)")
     parser.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
+    add_mkdir_option(parser)
     parser.set_defaults(func=run_design_cli)
 
 
@@ -352,8 +354,7 @@ def draw_frontier(path: Path, params, uncertainty, designs) -> dict:
     figure.suptitle("The price of robustness: fastest single-impact approach (dotted: the paper's design)",
                     fontsize=11)
     figure.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=110)
+    save_figure(figure, path, dpi=110)
     plt.close(figure)
     return data
 
@@ -364,6 +365,11 @@ def run_design_cli(args, parser) -> int:
         designs = design_table(**params)
     except (argparse.ArgumentTypeError, ValueError) as error:
         parser.error(str(error))
+    if args.frontier is not None:
+        try:  # before anything is computed: a folder that does not exist needs --mkdir, as everywhere
+            check_output_path(args.frontier, "--frontier", FIGURE_SUFFIXES, mkdir=args.mkdir)
+        except OutputPathError as error:
+            parser.error(str(error))
     uncertainty = Uncertainty(**args.uncertainty, max_delay=args.max_delay)
     robust_wanted = not uncertainty.is_zero or args.frontier is not None
     if not any(item.feasible for item in designs):

@@ -186,3 +186,15 @@ def test_every_command_that_writes_files_refuses_a_missing_folder_before_its_wor
     assert_clean_failure(done, 2)
     assert f"{str(missing)!r}" in done.stderr and "does not exist; create it, or give --mkdir" in done.stderr
     assert not missing.exists() and done.stdout == ""
+
+
+def test_design_frontier_in_a_folder_that_does_not_exist_needs_mkdir(tmp_path, monkeypatch, capsys):
+    from harness.__main__ import main
+
+    monkeypatch.chdir(tmp_path)
+    args = ["design", "--uncertainty", "k=5%", "--frontier", "typo/frontier.png"]
+    with pytest.raises(SystemExit) as refused:
+        main(args)
+    assert refused.value.code == 2 and "typo" in capsys.readouterr().err
+    assert not (tmp_path / "typo").exists()
+    assert main([*args, "--mkdir"]) == 0 and (tmp_path / "typo" / "frontier.png").is_file()

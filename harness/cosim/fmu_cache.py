@@ -55,7 +55,7 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Fatal
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 
-from harness.cosim.archive import extract_archive
+from harness.cosim.archive import Limits, extract_archive
 from harness.cosim.fmi_log import FmiLog, LogRelay
 from harness.cosim.system import CO_SIMULATION, MODEL_EXCHANGE
 
@@ -190,7 +190,14 @@ class _Registry:
                 raise FmuLoadError(f"{str(given)!r} is not a readable FMU: {error}") from error
             partial.rename(folder)
         try:
-            description = read_model_description(str(folder / "modelDescription.xml"))
+            xml = folder / "modelDescription.xml"
+            limit = Limits.from_environment().description_bytes
+            if xml.stat().st_size > limit:  # FMPy's parser takes some 33 times the text's size in memory
+                raise FmuLoadError(f"{str(given)!r}: its modelDescription.xml is {xml.stat().st_size} bytes; allowed: "
+                                   f"at most {limit} (HARNESS_ARCHIVE_MAX_DESCRIPTION_BYTES)")
+            description = read_model_description(str(xml))
+        except FmuLoadError:
+            raise
         except Exception as error:  # noqa: BLE001 - anything fmpy cannot read is not an FMU for us
             raise FmuLoadError(f"{str(given)!r} is not a readable FMU: {error}") from error
         if description.coSimulation is None and description.modelExchange is None:

@@ -245,3 +245,21 @@ def test_nested_archives_share_one_budget(tmp_path):
         with pytest.raises(ArchiveError, match=r"b.zip: member 'b.bin': reading it takes the run's archives \(nested "
                                                r"ones included\) past the limit of 1000000 bytes in total"):
             extract_archive(second, tmp_path / "run-b")
+
+
+def test_the_masters_loader_reads_an_extracted_description_only_within_the_limit(monkeypatch):
+    """The pool's own reading of modelDescription.xml (after extraction) keeps to the same 64 MiB limit."""
+    from harness.cosim import fmu_cache
+    from harness.cosim.master import Instance, Master, MasterError, System
+
+    root = Path(__file__).resolve().parents[2]
+    size = len(zipfile.ZipFile(root / "dist" / "ContactPlant.fmu").read("modelDescription.xml"))
+    fmu_cache.clear()
+    monkeypatch.setenv("HARNESS_ARCHIVE_MAX_DESCRIPTION_BYTES", str(size - 1))
+    monkeypatch.setattr(fmu_cache, "extract_fmu", lambda path, destination: __import__("fmpy").extract(
+        str(path), str(destination)))  # what the archive's own checks would stop first
+    try:
+        with pytest.raises(MasterError, match=f"modelDescription.xml is {size} bytes; allowed: at most {size - 1}"):
+            Master(System([Instance("plant", root / "dist" / "ContactPlant.fmu")]), step=0.1).simulate(0.0, 0.1)
+    finally:
+        fmu_cache.clear()
