@@ -91,7 +91,10 @@ class ApproachAndTouch(simulate_cli.Application):
 
         strategy = next((int(i.start_values["strategy"]) for i in system.instances
                          if i.name == "controller" and "strategy" in i.start_values), args.strategy)
-        title = f"strategy {strategy}, h = {args.step} s, {mode}"
+        from harness.cosim.results_io import interface_labels
+
+        forms = ", ".join(f"{name} {label}" for name, label in interface_labels(system).items())
+        title = f"strategy {strategy}, h = {args.step} s, {mode}; {forms}"
         return plot_approach_and_touch(result, path, title, fixed_step=args.fixed_step)
 
 

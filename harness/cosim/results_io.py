@@ -299,6 +299,13 @@ def fmu_info(name: str, fmu: Path | str, description=None, interface: str | None
     return info
 
 
+def interface_labels(system, descriptions: Mapping[str, object] | None = None) -> dict[str, str]:
+    """Instance -> "FMI 3.0 ME", "FMI 2.0 CS", ... (for titles and summaries)."""
+    short = {"CoSimulation": "CS", "ModelExchange": "ME"}
+    return {name: f"FMI {entry['fmi_version'] or '?'} {short.get(entry['interface'], '?')}"
+            for name, entry in instances_document(system, descriptions).items()}
+
+
 def instances_document(system, descriptions: Mapping[str, object] | None = None) -> dict[str, dict]:
     """Instance -> its FMI version and the interface it runs through (for the units sidecar)."""
     descriptions = _model_descriptions(system) if descriptions is None else descriptions
@@ -467,7 +474,6 @@ def read_csv_rows(path: Path | str) -> tuple[list[str], list[list]]:
 __all__ = [
     "STATS_SCHEMA_VERSION", "UNITS_SCHEMA_VERSION", "column_types", "column_units", "csv_text", "fmu_info",
     "json_value", "master_settings", "project_version", "read_csv_rows", "read_stats_json", "sha256_of",
-    "instances_document", "software_versions", "start_values", "stats_dict", "system_document", "units_document",
-    "units_path",
-    "write_csv", "write_stats_json", "write_units",
+    "instances_document", "interface_labels", "software_versions", "start_values", "stats_dict", "system_document",
+    "units_document", "units_path", "write_csv", "write_stats_json", "write_units",
 ]

@@ -47,6 +47,7 @@ from harness.cosim.results_io import (
     column_types,
     column_units,
     instances_document,
+    interface_labels,
     units_path,
     write_csv,
     write_stats_json,
@@ -637,9 +638,12 @@ def _mode(args, system: System) -> str:
 
 def _figure_title(args, system: System, mode: str) -> str:
     """What was run: the FMUs (or the SSP file), the time span, the step and how events were handled."""
-    what = args.ssp.name if args.ssp is not None else ", ".join(
-        instance.name if Path(instance.fmu).stem == instance.name else f"{instance.name} ({Path(instance.fmu).name})"
-        for instance in system.instances)
+    labels = interface_labels(system)
+    what = ", ".join(
+        f"{instance.name} ({labels[instance.name]})" if Path(instance.fmu).stem == instance.name or args.ssp else
+        f"{instance.name} ({Path(instance.fmu).name}, {labels[instance.name]})" for instance in system.instances)
+    if args.ssp is not None:
+        what = f"{args.ssp.name}: {what}"
     watched = [i.variable for i in system.indicators] + list(system.time_events)
     if mode == "event location":
         shown = ", ".join(watched[:4]) + (f" and {len(watched) - 4} more" if len(watched) > 4 else "")

@@ -61,11 +61,16 @@ def test_the_figure_title_says_what_ran_and_never_event_location_without_events(
     args = argparse.Namespace(fixed_step=False, ssp=None, start_time=0.0, stop_time=3.0, step=0.01)
     plain = System([Instance("ball", c_fmus["BouncingBall"])])
     assert _mode(args, plain) == "no events declared"
-    assert _figure_title(args, plain, _mode(args, plain)) == "ball (BouncingBall.fmu): 0.0 to 3.0 s, h = 0.01 s, " \
-                                                             "no events declared"
+    assert _figure_title(args, plain, _mode(args, plain)) == "ball (BouncingBall.fmu, FMI 2.0 CS): 0.0 to 3.0 s, " \
+                                                             "h = 0.01 s, no events declared"
     watched = System([Instance("BouncingBall", c_fmus["BouncingBall"])],
                      indicators=[EventIndicator("BouncingBall.bounces")])
-    assert _figure_title(args, watched, _mode(args, watched)) == ("BouncingBall: 0.0 to 3.0 s, h = 0.01 s, events "
-                                                                  "located on BouncingBall.bounces")
+    assert _figure_title(args, watched, _mode(args, watched)) == ("BouncingBall (FMI 2.0 CS): 0.0 to 3.0 s, h = 0.01 "
+                                                                  "s, events located on BouncingBall.bounces")
     args.fixed_step, args.ssp = True, Path("chain.ssp")
-    assert _figure_title(args, watched, _mode(args, watched)) == "chain.ssp: 0.0 to 3.0 s, h = 0.01 s, fixed step"
+    assert _figure_title(args, watched, _mode(args, watched)) == ("chain.ssp: BouncingBall (FMI 2.0 CS): 0.0 to 3.0 s, "
+                                                                  "h = 0.01 s, fixed step")
+    through_me = System([Instance("ball", c_fmus["BouncingBall"], interface="ModelExchange")])
+    args.fixed_step, args.ssp = False, None
+    assert _figure_title(args, through_me, _mode(args, through_me)).startswith(
+        "ball (BouncingBall.fmu, FMI 2.0 ME):")
