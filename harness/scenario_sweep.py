@@ -24,6 +24,8 @@ class ApproachAndTouchSource:
     start_values: dict = field(default_factory=dict)
     plant_fmu: str | None = None
     controller_fmu: str | None = None
+    plant_interface: str | None = None  # "ModelExchange": integrated by the master (the FMI 3.0 plant)
+    controller_interface: str | None = None
     default_latency_input = DETECTION_INPUT
 
     def system(self, start_values: dict, strategy: int | None) -> System:
@@ -31,11 +33,13 @@ class ApproachAndTouchSource:
 
         return approach_and_touch_system(self.strategy if strategy is None else strategy,
                                          {**self.start_values, **start_values},
-                                         self.plant_fmu or PLANT_FMU, self.controller_fmu or CONTROLLER_FMU)
+                                         self.plant_fmu or PLANT_FMU, self.controller_fmu or CONTROLLER_FMU,
+                                         self.plant_interface, self.controller_interface)
 
     def describe(self) -> dict:
         """What identifies the source besides its system's content (``sweep.system_identity``): no paths."""
-        return {"kind": "approach-and-touch", "strategy": self.strategy, "start_values": self.start_values}
+        return {"kind": "approach-and-touch", "strategy": self.strategy, "start_values": self.start_values,
+                "interfaces": [self.plant_interface, self.controller_interface]}
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,8 @@ from harness.cosim.sweep_cli import (
     scenario_list,
     settable_name,
 )
-from harness.scenario import CONTROLLER_FMU, PLANT_FMU
+from harness.cosim.system import MODEL_EXCHANGE
+from harness.scenario import CONTROLLER_FMU, CONTROLLER_FMU3, PLANT_FMU, PLANT_FMU3
 from harness.scenario_sweep import ApproachAndTouchSource, ApproachAndTouchSystemSource
 
 DEFAULTS = {"start_time": 0.0, "stop_time": 1.0, "step": 1e-2}  # the approach-and-touch sweep's
@@ -46,6 +47,11 @@ def register_cli(subparsers) -> None:
                         help="fixed start values, e.g. controller.k 110 (a bare name one instance has: Qm 12)")
     system.add_argument("--plant-fmu", type=Path, action=Once, default=PLANT_FMU)
     system.add_argument("--controller-fmu", type=Path, action=Once, default=CONTROLLER_FMU)
+    system.add_argument("--fmi3", action="store_true", help="the FMI 3.0 editions of both FMUs (dist/fmi3/)")
+    system.add_argument("--plant-me", action="store_true",
+                        help="the plant through Model Exchange, integrated by the master (the FMI 3.0 plant)")
+    system.add_argument("--controller-me", action="store_true",
+                        help="the controller through Model Exchange (the FMI 3.0 controller)")
     add_master_arguments(system)
     system.add_argument("--latency-input", action=Once, default="controller.Fc",
                         help="the input whose connection the latency delays (default controller.Fc)")
@@ -75,15 +81,24 @@ def build(args):
 
         if args.plant_fmu != PLANT_FMU or args.controller_fmu != CONTROLLER_FMU:
             raise SweepSpecError("--plant-fmu and --controller-fmu do not apply with --ssp")
+        if args.fmi3 or args.plant_me or args.controller_me:
+            raise SweepSpecError("--fmi3, --plant-me and --controller-me do not apply with --ssp (an SSP component's "
+                                 "implementation attribute says ModelExchange)")
         args._scratch = tempfile.TemporaryDirectory(prefix="sweep-ssp-")  # the extracted FMUs, for the workers
         loaded = load_ssp(args.ssp, args._scratch.name).system
 
         def make(values):
             return ApproachAndTouchSystemSource(loaded, values, label=str(args.ssp), strategy=args.strategy)
     else:
+        plant = PLANT_FMU3 if args.plant_fmu == PLANT_FMU and (args.fmi3 or args.plant_me) else args.plant_fmu
+        controller = CONTROLLER_FMU3 if args.controller_fmu == CONTROLLER_FMU and (
+            args.fmi3 or args.controller_me) else args.controller_fmu
+        args.plant_fmu, args.controller_fmu = plant, controller  # (the inputs no output may be)
+
         def make(values):
-            return ApproachAndTouchSource(4 if args.strategy is None else args.strategy, values,
-                                          str(args.plant_fmu), str(args.controller_fmu))
+            return ApproachAndTouchSource(4 if args.strategy is None else args.strategy, values, str(plant),
+                                          str(controller), MODEL_EXCHANGE if args.plant_me else None,
+                                          MODEL_EXCHANGE if args.controller_me else None)
     source = make({})
     variables = _variables(source)
     try:

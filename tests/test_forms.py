@@ -114,3 +114,16 @@ def test_elastic_onsets_of_the_model_exchange_plant_match_the_closed_form():
     onsets = instants_where_changes(result.values, "plant.impacts")
     assert len(onsets) == len(expected)
     assert max(abs(a - b) for a, b in zip(onsets, expected)) <= 1e-8
+
+
+def test_the_sweep_runs_the_model_exchange_form(tmp_path):
+    """python -m harness sweep --plant-me: each scenario with the FMI 3.0 plant integrated by the master."""
+    from harness.__main__ import main
+
+    table = tmp_path / "me.csv"
+    assert main(["sweep", "--plant-me", "--vary", "plant.k", "99,100", "--output", str(table), "--no-map",
+                 "--no-progress", "--workers", "1"]) == 0
+    import csv
+
+    rows = list(csv.DictReader(table.open()))
+    assert [(row["status"], float(row["impacts"])) for row in rows] == [("ok", 1.0), ("ok", 1.0)]
