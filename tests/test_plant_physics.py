@@ -282,3 +282,20 @@ def test_small_damping_converges_to_the_elastic_limit(c, Q, v):
         assert (a.in_contact, a.impacts) == (b.in_contact, b.impacts)
         for name in ("x1", "x2", "v"):
             assert abs(getattr(a, name) - getattr(b, name)) <= 1e-13 + 10 * c
+
+
+@pytest.mark.parametrize("c", [0.0, 2.0])
+def test_a_block_at_rest_on_the_wall_pushed_into_it_stays_in_contact(c):
+    """Bumper on the wall, block at rest, Q > 0: the force rises (for c = 0 only its second derivative is not
+    zero) and the contact closes; the block does not pass through the wall.  Closed form for c = 0:
+    x2 = -(Q/k)(1 - cos(omega t)), Fc = Q (1 - cos(omega t)) >= 0."""
+    params = physics.PlantParameters(m=1.0, k=100.0, c=c, delta=0.1)
+    Q = 2.0
+    state = physics.initial_state(0.1, 0.0, 0.0, Q, params)
+    assert state.in_contact
+    for _ in range(100):
+        state, _ = physics.advance(state, Q, 0.01, params)
+        assert state.in_contact and abs(params.delta - state.x1 - state.x2) <= 1e-12
+    if c == 0.0:
+        assert state.x2 == pytest.approx(-(Q / 100.0) * (1 - math.cos(10.0 * 1.0)), abs=1e-12)
+    assert state.impacts == 1

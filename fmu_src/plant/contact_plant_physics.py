@@ -331,14 +331,18 @@ def _pieces(t_end: float, interior_extrema: list[float]) -> list[tuple[float, fl
 def contact_closes(state: PlantState, Q: float, params: PlantParameters) -> bool:
     """Whether a bumper touching the wall in ``state`` stays on it (the contact mode is consistent).
 
-    It does if the contact force it would carry is positive, or zero and rising (the block pressed against
-    the wall from rest; an elastic ``c = 0`` impact).  This is the dual of the gap opening: at a touch,
+    It does if the contact force it would carry is positive, or zero and rising (an elastic ``c = 0`` impact),
+    or zero, not changing and about to rise (a block at rest on the wall, pushed into it: its second derivative).  This is the dual of the gap opening: at a touch,
     ``gap'' = -Fc'/c``, so a touch that the free flight would leave is one the contact mode rejects.
     """
     force = -params.k * state.x2 + params.c * state.v
     if force > params.force_tolerance:
         return True
-    force_rate = params.k * state.v + params.c * (params.k * state.x2 - params.c * state.v + Q) / params.m
+    acceleration = (params.k * state.x2 - params.c * state.v + Q) / params.m  # of the block, in contact
+    force_rate = params.k * state.v + params.c * acceleration
+    if force_rate == 0.0:  # at rest on the wall: the force rises if the block is pushed into it (d2Fc/dt2 > 0)
+        jerk = (-params.k * state.v - params.c * acceleration) / params.m
+        return force >= -params.force_tolerance and params.k * acceleration + params.c * jerk > 0.0
     return force >= -params.force_tolerance and force_rate > 0.0
 
 
