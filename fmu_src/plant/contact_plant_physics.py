@@ -332,8 +332,9 @@ def contact_closes(state: PlantState, Q: float, params: PlantParameters) -> bool
     """Whether a bumper touching the wall in ``state`` stays on it (the contact mode is consistent).
 
     It does if the contact force it would carry is positive, or zero and rising (an elastic ``c = 0`` impact),
-    or zero, not changing and about to rise (a block at rest on the wall, pushed into it: its second derivative).  This is the dual of the gap opening: at a touch,
-    ``gap'' = -Fc'/c``, so a touch that the free flight would leave is one the contact mode rejects.
+    or zero, not changing and about to rise (a block at rest on the wall, pushed into it: its second
+    derivative).  This is the dual of the gap opening: at a touch, ``gap'' = -Fc'/c``, so a touch that the free
+    flight would leave is one the contact mode rejects.
     """
     force = -params.k * state.x2 + params.c * state.v
     if force > params.force_tolerance:
