@@ -264,7 +264,33 @@ def _slack(t: float) -> float:
     return 8 * 2.220446049250313e-16 * max(1.0, abs(t))
 
 
-class Fmi2ModelExchange(ModelExchangeInstance, Fmi2Access):
+class _ModelExchangeCalls(ModelExchangeInstance):
+    """The FMI calls both versions name alike (through FMPy's methods, or the library's ``_prefix`` functions);
+    the two classes below name the rest."""
+
+    _prefix = ""
+    _derivatives_name = _nominals_name = _update_name = _completed_name = ""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._wrap_state_calls()
+
+    def _set_time(self, t: float) -> None:
+        self._call("SetTime", t)
+
+    def _enter_event_mode(self) -> None:
+        self.slave.enterEventMode()
+
+    def _enter_continuous_time_mode(self) -> None:
+        self.slave.enterContinuousTimeMode()
+
+    def _update_discrete_states(self):
+        update = self.slave.newDiscreteStates if self._prefix == "fmi2" else self.slave.updateDiscreteStates
+        needs_update, terminate, _, _, next_defined, next_time = update()
+        return needs_update, terminate, next_defined, next_time
+
+
+class Fmi2ModelExchange(_ModelExchangeCalls, Fmi2Access):
     """FMI 2.0 Model Exchange: fmi2SetTime, fmi2GetDerivatives, fmi2NewDiscreteStates, ..."""
 
     _prefix = "fmi2"
@@ -273,28 +299,11 @@ class Fmi2ModelExchange(ModelExchangeInstance, Fmi2Access):
     _update_name = "fmi2NewDiscreteStates"
     _completed_name = "fmi2CompletedIntegratorStep"
 
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._wrap_state_calls()
-
-    def _set_time(self, t: float) -> None:
-        self._call("SetTime", t)
-
-    def _enter_event_mode(self) -> None:
-        self.slave.enterEventMode()
-
-    def _enter_continuous_time_mode(self) -> None:
-        self.slave.enterContinuousTimeMode()
-
-    def _update_discrete_states(self):
-        needs_update, terminate, _, _, next_defined, next_time = self.slave.newDiscreteStates()
-        return needs_update, terminate, next_defined, next_time
-
     def _completed_integrator_step(self):
         return self.slave.completedIntegratorStep()
 
 
-class Fmi3ModelExchange(ModelExchangeInstance, Fmi3Access):
+class Fmi3ModelExchange(_ModelExchangeCalls, Fmi3Access):
     """FMI 3.0 Model Exchange: fmi3SetTime, fmi3GetContinuousStateDerivatives, fmi3UpdateDiscreteStates, ..."""
 
     _prefix = "fmi3"
@@ -302,23 +311,6 @@ class Fmi3ModelExchange(ModelExchangeInstance, Fmi3Access):
     _nominals_name = "GetNominalsOfContinuousStates"
     _update_name = "fmi3UpdateDiscreteStates"
     _completed_name = "fmi3CompletedIntegratorStep"
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._wrap_state_calls()
-
-    def _set_time(self, t: float) -> None:
-        self._call("SetTime", t)
-
-    def _enter_event_mode(self) -> None:
-        self.slave.enterEventMode()
-
-    def _enter_continuous_time_mode(self) -> None:
-        self.slave.enterContinuousTimeMode()
-
-    def _update_discrete_states(self):
-        needs_update, terminate, _, _, next_defined, next_time = self.slave.updateDiscreteStates()
-        return needs_update, terminate, next_defined, next_time
 
     def _completed_integrator_step(self):
         return self.slave.completedIntegratorStep(noSetFMUStatePriorToCurrentPoint=False)
