@@ -22,6 +22,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from worker_exit import pytest_sessionfinish, pytest_testnodeready  # noqa: E402, F401 - a worker that crashes at exit fails the run
+
 import build_fmu  # noqa: E402
 
 
@@ -49,29 +51,3 @@ def c_fmus(tmp_path_factory) -> dict[str, Path]:
     fmus = {name: build(name, dest) for name in MODELS}
     fmus["BouncingBallNoRollback"] = build("BouncingBall", dest, can_roll_back=False)
     return fmus
-
-
-_exit_status = 0
-
-
-def pytest_sessionfinish(session, exitstatus):
-    global _exit_status
-    _exit_status = int(exitstatus)
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_unconfigure(config):
-    """After the report: end the test process without Python's finalization.
-
-    The narrowest work-around left for PythonFMU 0.7.0's exit defects (README, Known limits): the CLI, plain
-    scripts and worker processes exit cleanly through finalization (``python -m harness exitcheck``, and
-    ``tests/test_exit.py`` runs them), but this process loads dozens of FMU contents and hundreds of instances,
-    and one full run of the suite, every test passed, still died with SIGSEGV in finalization (exit 139)."""
-    import os
-
-    from harness.cosim import fmu_cache
-
-    fmu_cache.remove_folders()  # what atexit would have done
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(_exit_status)

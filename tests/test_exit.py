@@ -104,3 +104,41 @@ def test_in_a_python_host_each_fmu_binary_registers_its_exit_guard(built_fmus, m
     wiring = json.loads(done.stdout.strip().splitlines()[-1])
     assert [os.path.realpath(path) for path in wiring["paths"]] == wiring["loaded"], wiring
     assert len(wiring["loaded"]) == 2 and all(wiring["found"]), wiring
+
+
+CRASH_AT_EXIT = """
+import atexit, os, resource, signal
+
+
+def test_crashes_in_finalization():  # as a PythonFMU defect would, after the last report
+    resource.setrlimit(resource.RLIMIT_CORE, (0, 0))
+    atexit.register(os.kill, os.getpid(), signal.SIGSEGV)
+
+
+def test_other():
+    pass
+"""
+
+
+@pytest.mark.parametrize("crash", [True, False])
+def test_a_worker_that_crashes_after_its_last_report_fails_the_run(tmp_path, crash):
+    """tests/worker_exit.py: pytest-xdist reads a worker's results before it exits and ignores how it exits; a
+    worker killed by SIGSEGV in Python's finalization made a run of passed tests exit 0.  Now the run fails
+    with a line naming the worker and the signal (and a run whose workers exit 0 still passes)."""
+    import subprocess
+    from pathlib import Path
+
+    test_file = tmp_path / "test_crafted.py"
+    test_file.write_text(CRASH_AT_EXIT if crash else CRASH_AT_EXIT.replace("atexit.register", "print"))
+    tests = Path(__file__).resolve().parent
+    environment = {**os.environ, "PYTHONPATH": str(tests)}
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "2", "-p", "worker_exit", "-p",
+                           "no:cacheprovider", test_file.name], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120, env=environment)
+    assert "2 passed" in done.stdout, done.stdout + done.stderr
+    if crash:
+        assert done.returncode == 1, done.stdout + done.stderr
+        assert "ended with SIGSEGV after its last report" in done.stdout
+    else:
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert "ended with" not in done.stdout
