@@ -180,8 +180,8 @@ def test_a_tangent_touch_is_not_an_impact():
 
 @pytest.mark.parametrize(
     ("field", "value", "allowed"),
-    [("m", 0.0, "m > 0"), ("k", -1.0, "k > 0"), ("c", -0.1, "c >= 0"), ("delta", math.nan, "finite"),
-     ("m", math.inf, "finite")],
+    [("m", 0.0, "m > 0"), ("k", -1.0, "k > 0"), ("k", 0.0, "k > 0"), ("c", -0.1, "c >= 0"),
+     ("delta", math.nan, "finite"), ("m", math.inf, "finite")],
 )
 def test_invalid_parameters_are_named_with_their_range(field, value, allowed):
     params = physics.PlantParameters(**{field: value})
@@ -282,3 +282,210 @@ def test_small_damping_converges_to_the_elastic_limit(c, Q, v):
         assert (a.in_contact, a.impacts) == (b.in_contact, b.impacts)
         for name in ("x1", "x2", "v"):
             assert abs(getattr(a, name) - getattr(b, name)) <= 1e-13 + 10 * c
+
+
+# --- edges that mutation testing showed untested (mutation/run.py) ---------------------------------------
+
+
+def test_a_force_tolerance_of_zero_is_allowed():
+    assert physics.parameter_errors(physics.PlantParameters(force_tolerance=0.0)) == []
+    assert physics.parameter_errors(physics.PlantParameters(force_tolerance=-1e-9)) != []
+
+
+@pytest.mark.parametrize(("m", "k", "c", "named"), [
+    (1e-190, 1e20, 0.0, "k/m = 1e+210"),  # a light block on a stiff spring: k/m overflows the closed forms
+    (1e-190, 1e-200, 1e-80, "c/2m = 5e+109"),  # c/2m overflows, k/m is tiny
+])
+def test_parameters_whose_rates_overflow_are_refused_with_the_rates(m, k, c, named):
+    errors = physics.parameter_errors(physics.PlantParameters(m=m, k=k, c=c))
+    assert len(errors) == 1 and named in errors[0] and "overflows" in errors[0]
+
+
+def test_rates_just_below_the_overflow_bounds_are_accepted():
+    assert physics.parameter_errors(physics.PlantParameters(m=1e-190, k=1e9, c=1e-91)) == []
+
+
+def test_a_deflected_bumper_counts_in_the_starting_gap():
+    """The wall is reached when x1 + x2 = delta: a start with x2 > 0 that puts the bumper beyond it is refused
+    with the sum and the depth, and a compressed one (x2 < 0) that puts it exactly on the wall starts in contact."""
+    params = physics.PlantParameters(delta=0.0625)
+    with pytest.raises(ValueError) as refused:
+        physics.initial_state(0.0625, 0.0625, 0.0, 0.0, params)
+    assert "x1_start + x2_start = 0.125 puts the bumper 0.0625 m into the wall at delta = 0.0625" in str(
+        refused.value)
+    on_wall = physics.initial_state(0.09375, -0.03125, 1.0, 0.0, params)
+    assert (on_wall.in_contact, on_wall.impacts, on_wall.x1, on_wall.x2) == (True, 1, 0.09375, -0.03125)
+
+
+def test_an_elastic_contact_from_its_rest_point_lifts_off_when_the_swing_exceeds_the_push():
+    """c = 0, in contact at x2 = -Q/k with speed v into the wall: Fc = Q + (k v / wn) sin(wn t), which first
+    reaches zero at wn t = pi + asin(Q wn / (k v))."""
+    m, k, Q, v = 1.0, 100.0, 1.0, 1.0
+    params = physics.PlantParameters(m=m, k=k, c=0.0, delta=0.1)
+    wn = math.sqrt(k / m)
+    x2 = -Q / k
+    start = physics.PlantState(params.delta - x2, x2, v, in_contact=True, impacts=1)
+    _, changes = physics.advance(start, Q, 0.5, params)
+    assert changes[0].kind == "lift-off"
+    assert changes[0].time == pytest.approx((math.pi + math.asin(Q * wn / (k * v))) / wn, abs=1e-12)
+
+
+def test_small_positive_parameters_are_valid():
+    assert physics.parameter_errors(physics.PlantParameters(m=0.5, k=0.5, c=0.5, delta=-0.5)) == []
+
+
+def test_rates_of_exactly_the_bounds_are_refused():
+    """Allowed: k/m < 1e200 and c/2m < 1e100; k/m = 1e200 and c/2m = 1e100 are not."""
+    assert physics.parameter_errors(physics.PlantParameters(m=1.0, k=1e200, c=0.0)) != []
+    assert physics.parameter_errors(physics.PlantParameters(m=1.0, k=1.0, c=2e100)) != []
+
+
+def test_in_contact_the_gap_is_zero_and_the_energy_counts_the_spring():
+    state = physics.PlantState(PAPER.delta + 0.01, -0.01, 0.5, in_contact=True, impacts=1)
+    assert physics.gap(state, PAPER) == 0.0
+    assert physics.mechanical_energy(state, PAPER) == pytest.approx(0.5 * 0.25 + 0.5 * 100.0 * 1e-4, rel=1e-15)
+
+
+def test_at_lift_off_the_bumper_leaves_with_no_force_and_then_relaxes():
+    """The contact opens where Fc = -k x2 + c v = 0, so the free bumper starts at x2 = c v / k and relaxes as
+    exp(-k t / c); with Q = 0 the block keeps its speed."""
+    start = physics.PlantState(PAPER.delta, 0.0, 0.8, in_contact=True, impacts=1)
+    end, changes = physics.advance(start, 0.0, 0.5, PAPER)
+    assert [change.kind for change in changes] == ["lift-off"]
+    after = 0.5 - changes[0].time
+    assert not end.in_contact
+    assert end.x2 == pytest.approx(PAPER.c * end.v / PAPER.k * math.exp(-PAPER.k / PAPER.c * after), rel=1e-12)
+
+
+def test_a_compressed_elastic_bumper_released_from_rest_lifts_off_at_a_quarter_period():
+    """c = 0, Q = 0, x2(0) < 0, v = 0: Fc = -k x2(0) cos(wn t), zero at wn t = pi / 2."""
+    params = physics.PlantParameters(c=0.0, delta=0.1)
+    start = physics.PlantState(0.11, -0.01, 0.0, in_contact=True, impacts=1)
+    _, changes = physics.advance(start, 0.0, 0.5, params)
+    assert changes[0].kind == "lift-off"
+    assert changes[0].time == pytest.approx(math.pi / 2 / 10.0, abs=1e-12)
+
+
+def test_a_critically_damped_impact_lifts_off_at_c_over_k():
+    """c = 2 sqrt(k m), Q = 0: x2 = -v t exp(-wn t), so Fc = v exp(-wn t) (c - k t), zero at t = c / k."""
+    params = physics.PlantParameters(m=1.0, k=100.0, c=20.0, delta=0.1)
+    start = physics.PlantState(0.1, 0.0, 1.0, in_contact=True, impacts=1)
+    _, changes = physics.advance(start, 0.0, 1.0, params)
+    assert [change.kind for change in changes] == ["lift-off"]
+    assert changes[0].time == pytest.approx(0.2, abs=1e-12)
+
+
+def test_an_overdamped_impact_with_no_push_lifts_off_where_its_closed_form_says():
+    """x2 = A (exp(r1 t) - exp(r2 t)): Fc = 0 where exp((r1 - r2) t) = (k + c r2) / (k + c r1)."""
+    m, k, c = 1.0, 100.0, 40.0
+    params = physics.PlantParameters(m=m, k=k, c=c, delta=0.1)
+    sigma, mu = c / (2 * m), math.sqrt((c / (2 * m)) ** 2 - k / m)
+    r1, r2 = -sigma + mu, -sigma - mu
+    start = physics.PlantState(0.1, 0.0, 1.0, in_contact=True, impacts=1)
+    _, changes = physics.advance(start, 0.0, 1.0, params)
+    assert [change.kind for change in changes] == ["lift-off"]
+    assert changes[0].time == pytest.approx(math.log((k + c * r2) / (k + c * r1)) / (r1 - r2), abs=1e-12)
+
+
+def test_a_block_at_rest_on_the_wall_under_a_small_push_stays_in_contact():
+    """Fc = 0 and rising at c Q / m = 0.2 N/s: the contact closes, and Fc rises towards Q."""
+    Q = 0.1
+    start = physics.initial_state(PAPER.delta, 0.0, 0.0, Q, PAPER)
+    assert (start.in_contact, start.impacts) == (True, 1)
+    end, changes = physics.advance(start, Q, 20.0, PAPER)
+    assert changes == [] and physics.contact_force(end, PAPER) == pytest.approx(Q, rel=1e-6)
+
+
+def test_an_elastic_impact_on_a_soft_spring_lifts_off_after_half_a_period():
+    """omega_n < 1 rad/s (k = 0.25, m = 1): the impact lasts pi / omega_n = 2 pi s."""
+    params = physics.PlantParameters(m=1.0, k=0.25, c=0.0, delta=0.1)
+    start = physics.PlantState(0.1, 0.0, 1.0, in_contact=True, impacts=1)
+    _, changes = physics.advance(start, 0.0, 10.0, params)
+    assert [change.kind for change in changes] == ["lift-off"]
+    assert changes[0].time == pytest.approx(2 * math.pi, abs=1e-11)
+
+
+def test_a_free_plant_reports_its_gap_as_delta_minus_x1_minus_x2():
+    state = physics.PlantState(0.0625, 0.015625, 0.0, in_contact=False)
+    assert physics.gap(state, PAPER) == PAPER.delta - 0.0625 - 0.015625
+
+
+@pytest.mark.parametrize("x1", [0.0, 0.4])
+def test_a_step_ending_within_round_off_before_the_wall_ends_in_contact(x1):
+    """c = 0, v = 1 m/s towards the wall at delta = 0.5 m: a step that ends 3e-16 m short of the touch says
+    "in contact" (within the round-off of delta - x1 - x2, 4 eps (|delta| + |x1| + |x2|)), wherever the block
+    started."""
+    params = physics.PlantParameters(c=0.0, delta=0.5)
+    start = physics.initial_state(x1, 0.0, 1.0, 0.0, params)
+    end, changes = physics.advance(start, 0.0, (0.5 - x1) - 3e-16, params)
+    assert (end.in_contact, end.impacts, [change.kind for change in changes]) == (True, 1, ["contact"])
+
+
+@pytest.mark.parametrize("c", [2.0, 20.0, 50.0])  # under-, critically and overdamped
+def test_a_contact_at_rest_under_its_push_reports_the_push_as_its_smallest_force(c):
+    params = physics.PlantParameters(c=c, delta=0.1)
+    Q = 5.0
+    start = physics.PlantState(0.1 + Q / 100.0, -Q / 100.0, 0.0, in_contact=True, impacts=1)
+    end, changes = physics.advance(start, Q, 0.5, params)
+    assert changes == [] and end.in_contact
+    assert end.min_contact_force == pytest.approx(Q, rel=1e-12)
+
+
+def test_after_a_bounce_the_smallest_contact_force_is_zero():
+    start = physics.PlantState(PAPER.delta, 0.0, 0.8, in_contact=True, impacts=1)
+    end, changes = physics.advance(start, 0.0, 0.5, PAPER)
+    assert [change.kind for change in changes] == ["lift-off"] and end.min_contact_force == 0.0
+
+
+@pytest.mark.parametrize("name", ["x1_start", "x2_start", "v_start"])
+def test_a_start_value_that_is_not_finite_is_refused_by_name(name):
+    values = {"x1_start": 0.0, "x2_start": 0.0, "v_start": 0.0, name: math.nan}
+    with pytest.raises(ValueError, match=f"{name} = nan is not finite"):
+        physics.initial_state(values["x1_start"], values["x2_start"], values["v_start"], 0.0, PAPER)
+
+
+@pytest.mark.parametrize(("c", "x2_after"), [(2.0, 0.01), (0.0, 0.0)])
+def test_a_free_start_keeps_its_deflection_unless_the_bumper_relaxes_at_once(c, x2_after):
+    state = physics.initial_state(0.0, 0.01, 0.0, 0.0, physics.PlantParameters(c=c))
+    assert (state.in_contact, state.x2) == (False, x2_after)
+
+
+def test_the_longest_step_is_1e5_half_periods_of_the_contact_oscillation():
+    """omega_d = pi rad/s (m = 1, k = pi^2, c = 0): one half period per second."""
+    params = physics.PlantParameters(m=1.0, k=math.pi**2, c=0.0)
+    assert math.sqrt(params.k) == math.pi
+    assert physics.step_errors(params, 1e5) == []
+    refused = physics.step_errors(params, 100000.5)
+    assert len(refused) == 1 and "spans 1e+05 half-periods" in refused[0] and "at most 100000" in refused[0]
+
+
+def test_a_relaxing_bumper_that_left_the_wall_touches_again_where_the_gap_closes():
+    """Free flight from the wall with the bumper deflected (x2 = 0.02 m, relaxing at k/c = 50 1/s) and the
+    block moving on at 0.5 m/s: gap(t) = -0.5 t + 0.02 (1 - exp(-50 t)) first opens, then closes again."""
+    start = physics.PlantState(PAPER.delta - 0.02, 0.02, 0.5, in_contact=False, gap=0.0)
+
+    def gap(t):
+        return -0.5 * t + 0.02 * (1.0 - math.exp(-50.0 * t))
+
+    lo, hi = 0.02, 0.05  # gap(lo) > 0 > gap(hi): bisection, independent of the plant's root finder
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if gap(mid) > 0.0 else (lo, mid)
+    _, changes = physics.advance(start, 0.0, 0.1, PAPER)
+    assert [change.kind for change in changes] == ["contact"]
+    assert changes[0].time == pytest.approx(lo, abs=1e-12)
+
+
+def test_a_bumper_pressed_with_exactly_the_tolerance_and_moving_off_does_not_start_in_contact():
+    """force_tolerance = 1 N, Fc = -k x2 = 1 N but falling (v < 0, c = 0): the contact does not close."""
+    params = physics.PlantParameters(c=0.0, delta=0.1, force_tolerance=1.0)
+    state = physics.initial_state(0.11, -0.01, -0.1, 0.0, params)
+    assert (state.in_contact, state.impacts) == (False, 0)
+
+
+def test_the_smallest_force_at_an_impact_is_the_damper_force_at_onset():
+    """Fc jumps to c v at the touch (x2 = 0) and rises from there; just after a touch at 1 m/s, c = 2: 2 N."""
+    start = physics.PlantState(0.0, 0.0, 1.0, in_contact=False)
+    end, changes = physics.advance(start, 0.0, 0.1 + 1e-9, PAPER)
+    assert [change.kind for change in changes] == ["contact"]
+    assert end.min_contact_force == pytest.approx(2.0, abs=1e-6)
