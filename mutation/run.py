@@ -174,7 +174,6 @@ def main(argv=None) -> int:
 
 
 def run(module: str, first: list[str], both: list[str], scratch: Path, sample: int = 1) -> int:
-
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import WorkerOutcome, WorkResult
 
@@ -205,34 +204,44 @@ def run(module: str, first: list[str], both: list[str], scratch: Path, sample: i
 
 def recheck(module: str, first: list[str], both: list[str], scratch: Path) -> int:
     """The survivors of an earlier run (kept in ``scratch``) against the tests of the working tree now."""
-    import sqlite3
-
     started = time.perf_counter()
     project = scratch / "project"
     if (project / module).read_bytes() != (ROOT / module).read_bytes():
         raise SystemExit(f"{module} has changed since the run kept in {scratch}: run it anew")
     shutil.rmtree(project)
     copy_project(project)
-    session = scratch / "session.sqlite"
-    with sqlite3.connect(session) as connection:
-        left = connection.execute("DELETE FROM work_results WHERE test_outcome = 'SURVIVED'").rowcount
+    left = _forget_survivors(module, scratch / "session.sqlite")
     print(f"{module}: {left} survivors of {scratch} tested again", flush=True)
     _exec_in_two_phases(module, first, both, scratch)
-    return report(module, session, started)
+    return report(module, scratch / "session.sqlite", started)
+
+
+def _forget_survivors(module: str, session: Path) -> int:
+    """Make the survivors not listed as equivalent pending again; returns how many."""
+    import sqlite3
+
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import TestOutcome
+
+    equivalents = load_equivalents()
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        again = [item.job_id for item, result in db.completed_work_items
+                 if result.test_outcome == TestOutcome.SURVIVED
+                 and (module, *map(_normal, changed_line(result.diff or "")[1:])) not in equivalents]
+    with sqlite3.connect(session) as connection:
+        connection.executemany("DELETE FROM work_results WHERE job_id = ?", [(job,) for job in again])
+    return len(again)
 
 
 def _exec_in_two_phases(module: str, first: list[str], both: list[str], scratch: Path) -> None:
     """Every pending mutant against the first tests, then those that survive them against all (``both``)."""
-    import sqlite3
-
     project, session = scratch / "project", scratch / "session.sqlite"
     config = _configure(module, first, scratch / "first.toml")
     subprocess.run([*COSMIC_RAY, "exec", str(config), str(session)], cwd=project, env=_environment(project),
                    check=True)
     if both:
-        with sqlite3.connect(session) as connection:
-            left = connection.execute("DELETE FROM work_results WHERE test_outcome = 'SURVIVED'").rowcount
-        print(f"{left} survived the first tests", flush=True)
+        left = _forget_survivors(module, session)
+        print(f"{left} survived the first tests (not counting listed equivalents)", flush=True)
         if left:
             config = _configure(module, both, scratch / "both.toml")
             subprocess.run([*COSMIC_RAY, "exec", str(config), str(session)], cwd=project,

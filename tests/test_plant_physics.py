@@ -315,6 +315,7 @@ def test_a_deflected_bumper_counts_in_the_starting_gap():
         refused.value)
     on_wall = physics.initial_state(0.09375, -0.03125, 1.0, 0.0, params)
     assert (on_wall.in_contact, on_wall.impacts, on_wall.x1, on_wall.x2) == (True, 1, 0.09375, -0.03125)
+    assert on_wall.min_contact_force == 100.0 * 0.03125 + 2.0 * 1.0  # Fc = -k x2 + c v at the start
 
 
 def test_an_elastic_contact_from_its_rest_point_lifts_off_when_the_swing_exceeds_the_push():
@@ -355,6 +356,7 @@ def test_at_lift_off_the_bumper_leaves_with_no_force_and_then_relaxes():
     after = 0.5 - changes[0].time
     assert not end.in_contact
     assert end.x2 == pytest.approx(PAPER.c * end.v / PAPER.k * math.exp(-PAPER.k / PAPER.c * after), rel=1e-12)
+    assert physics.gap(end, PAPER) == pytest.approx(PAPER.delta - end.x1 - end.x2, abs=1e-15)
 
 
 def test_a_compressed_elastic_bumper_released_from_rest_lifts_off_at_a_quarter_period():
@@ -478,9 +480,12 @@ def test_a_relaxing_bumper_that_left_the_wall_touches_again_where_the_gap_closes
 
 def test_a_bumper_pressed_with_exactly_the_tolerance_and_moving_off_does_not_start_in_contact():
     """force_tolerance = 1 N, Fc = -k x2 = 1 N but falling (v < 0, c = 0): the contact does not close."""
-    params = physics.PlantParameters(c=0.0, delta=0.1, force_tolerance=1.0)
-    state = physics.initial_state(0.11, -0.01, -0.1, 0.0, params)
+    params = physics.PlantParameters(k=128.0, c=0.0, delta=0.125, force_tolerance=1.0)  # binary fractions: exact
+    x2 = -0.0078125  # Fc = -k x2 = 1 N exactly
+    state = physics.initial_state(0.125 - x2, x2, -0.1, 0.0, params)
     assert (state.in_contact, state.impacts) == (False, 0)
+    pressing = physics.initial_state(0.125 - x2, x2, 0.1, 0.0, params)  # the same, rising: in contact
+    assert (pressing.in_contact, pressing.impacts) == (True, 1)
 
 
 def test_the_smallest_force_at_an_impact_is_the_damper_force_at_onset():
@@ -489,3 +494,24 @@ def test_the_smallest_force_at_an_impact_is_the_damper_force_at_onset():
     end, changes = physics.advance(start, 0.0, 0.1 + 1e-9, PAPER)
     assert [change.kind for change in changes] == ["contact"]
     assert end.min_contact_force == pytest.approx(2.0, abs=1e-6)
+
+
+def test_the_plain_functions_default_to_the_fmus_parameter_defaults():
+    plant_fmu = model_module("ContactPlant")
+    defaults = physics.PlantParameters()
+    for name in ("m", "k", "c", "delta", "force_tolerance"):
+        assert getattr(defaults, name) == plant_fmu.PARAMETERS[name][0], name
+
+
+def test_an_overdamped_plant_takes_a_step_of_any_length():
+    """No oscillation, no zeros to follow one by one: no half-period limit (steps of 1e6 s)."""
+    assert physics.step_errors(physics.PlantParameters(c=50.0), 1e6) == []
+    assert physics.step_errors(physics.PlantParameters(c=2.0), 1e6) != []
+
+
+def test_a_heavily_damped_bumper_creeping_onto_the_wall_does_not_stay_on_it():
+    """c = 30 > 2 sqrt(k m), v = 1e-8 m/s: Fc = c v is within the tolerance and falls (at (k - c^2 / m) v < 0),
+    so the touch does not close the contact."""
+    params = physics.PlantParameters(c=30.0)
+    state = physics.initial_state(0.1, 0.0, 1e-8, 0.0, params)
+    assert (state.in_contact, state.impacts) == (False, 0)
