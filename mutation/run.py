@@ -44,9 +44,10 @@ ROOT = Path(__file__).resolve().parent.parent
 EQUIVALENTS = ROOT / "mutation" / "equivalent.toml"
 
 # The behavioural tests of each module (first match wins), in two sets: every mutant meets the first (fast)
-# set, a mutant that survives it meets both.  Not included: tests that compare sources with stored copies
-# (tests/test_dist.py, the identical-copies test of tests/test_fmu_imports.py), which any change of an FMU
-# source fails for reasons of its own.  Missing files are left out (a module's tests may not exist yet).
+# set, a mutant that survives it meets both (the first one's files whole, without its -k selection).  Not
+# included: tests that compare sources with stored copies (tests/test_dist.py, the identical-copies test of
+# tests/test_fmu_imports.py), which any change of an FMU source fails for reasons of its own.  Missing
+# files are left out (a module's tests may not exist yet).
 TESTS = {
     "fmu_src/plant/contact_plant_physics.py": (["tests/test_plant_physics.py"],
                                                ["tests/test_properties_plant.py", "tests/test_plant_fmu.py"]),
@@ -93,6 +94,11 @@ def tests_for(module: str) -> tuple[list[str], list[str]]:
         if fnmatch.fnmatch(module, pattern):
             return _existing(first), _existing(further)
     raise SystemExit(f"mutation/run.py: no tests are configured for {module!r}; add it to TESTS")
+
+
+def _unselected(arguments: list[str]) -> list[str]:
+    """The test files of ``arguments`` without a ``-k`` selection (the second set runs them whole)."""
+    return [a for i, a in enumerate(arguments) if a != "-k" and (i == 0 or arguments[i - 1] != "-k")]
 
 
 def _existing(arguments: list[str]) -> list[str]:
@@ -161,11 +167,12 @@ def main(argv=None) -> int:
     first, further = tests_for(module)
     if not first:
         first, further = further, []
+    everything = _unselected(first) + [test for test in further if test not in _unselected(first)]
     if args.recheck:
-        return recheck(module, first, first + further if further and not args.fast else [], args.recheck)
+        return recheck(module, first, everything if further and not args.fast else [], args.recheck)
     scratch = Path(tempfile.mkdtemp(prefix="mutation-"))
     try:
-        return run(module, first, first + further if further and not args.fast else [], scratch, args.sample)
+        return run(module, first, everything if further and not args.fast else [], scratch, args.sample)
     finally:
         if args.keep:
             print(f"scratch folder: {scratch}")

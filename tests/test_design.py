@@ -460,3 +460,90 @@ def test_an_extreme_stiffness_is_designed_without_an_exception(k):
     # the design scales: v_a / (x2d wn) is a function of zeta (-> 0 here) alone
     assert planned.v_approach == pytest.approx(design(4, m=1.0, k=1e6, c=0.0, Fd=5.0, Qm=10.0).v_approach
                                                * math.sqrt(1e6 / k), rel=1e-6)
+
+
+# ---- edges that mutation testing showed untested (mutation/run.py) ------------------------------------
+
+design_module = bangbang_design
+
+
+def _contact_force(x0, v0, Q, tau, m, k, c):
+    """Fc = -k x2 - c x2' of m x2'' + c x2' + k x2 = -Q from (x0, v0), underdamped, written here."""
+    sigma, wd = c / (2 * m), math.sqrt(k / m - (c / (2 * m)) ** 2)
+    y0 = x0 + Q / k
+    b = (v0 + sigma * y0) / wd
+    decay = math.exp(-sigma * tau)
+    y = decay * (y0 * math.cos(wd * tau) + b * math.sin(wd * tau))
+    dy = decay * ((-sigma * y0 + wd * b) * math.cos(wd * tau) + (-sigma * b - wd * y0) * math.sin(wd * tau))
+    return -k * (y - Q / k) - c * dy
+
+
+@pytest.mark.parametrize(("x0", "v0", "c"), [
+    (-0.06, 0.0, 0.0),  # undamped, from a maximum of Fc at rest: the minimum half a period later
+    (-0.05, 0.1, 0.0),  # undamped, through the push's rest point: the minimum a quarter period later
+    (-0.05, -0.01, 0.0),  # the same the other way, with k v0 = -1 exactly
+    (-0.049, 0.0, 0.0),  # from a minimum at rest, with wd k (x0 + Q/k) = 1 exactly
+    (0.02, -1.5, 2.0),  # damped, from a contact-like start
+])
+def test_the_smallest_contact_force_of_an_unbounded_phase_is_its_first_minimum(x0, v0, c):
+    m, k, Q = 1.0, 100.0, 5.0
+    force, tau = design_module.minimum_contact_force(x0, v0, Q, math.inf, m, k, c)
+    samples = np.linspace(0.0, 4 * math.pi / math.sqrt(k / m), 40001)
+    sampled = [_contact_force(x0, v0, Q, t, m, k, c) for t in samples]
+    assert force == pytest.approx(min(sampled), abs=1e-6)
+    assert _contact_force(x0, v0, Q, tau, m, k, c) == pytest.approx(force, abs=1e-9)
+
+
+def test_the_smallest_force_of_a_constant_phase_is_its_force():
+    force, tau = design_module.minimum_contact_force(-0.05, 0.0, 5.0, 2.0, 1.0, 100.0, 2.0)
+    assert (force, tau) == (pytest.approx(5.0, abs=1e-12), 0.0)
+
+
+def test_switch_times_out_of_order_are_named_in_the_verdict():
+    levels = (-10.0, 10.0, -10.0, 5.0)
+    reason = design_module.verify_schedule(levels, (0.2, 0.1, 0.3), 3.0, 1.0, 100.0, 2.0, 5.0)
+    assert reason == "switch times (0.2, 0.1, 0.3) are not increasing from 0"
+    reason = design_module.verify_schedule(levels[1:], (0.3, 0.1234567), 3.0, 1.0, 100.0, 2.0, 5.0)
+    assert reason == "switch times (0.3, 0.123457) are not increasing from 0"
+
+
+def test_a_schedule_that_ends_off_the_rest_position_but_at_rest_is_rejected():
+    """The designed 2-step schedule verified for a 1 % larger Fd: at its last switch x2' = 0 but x2 is the
+    old rest."""
+    planned = design(2, **PAPER)
+    reason = design_module.verify_schedule(planned.levels, planned.switch_times, planned.v_approach, 1.0, 100.0,
+                                           2.0, 5.05)
+    assert reason is not None and "not the rest x2d = -0.0505 m" in reason
+
+
+@pytest.mark.parametrize("bad", [None, "abc", [1.0]])
+@pytest.mark.parametrize("name", ["m", "Qm"])
+def test_arguments_that_are_not_numbers_are_named(name, bad):
+    with pytest.raises(ValueError, match=f"{name} must be a finite number, got {name}={re.escape(repr(bad))}"):
+        design(2, **{**PAPER, name: bad})
+
+
+def test_a_critically_damped_contact_is_out_of_scope():
+    result = design(4, 1.0, 100.0, 20.0, 5.0, 10.0)  # zeta = 20 / (2 sqrt(100)) = 1 exactly
+    assert not result.feasible and "zeta = c / (2 sqrt(k m)) = 1 >= 1" in result.reason
+
+
+def test_a_three_step_design_whose_rebound_decay_overflows_says_so():
+    """sigma pi / wd just above 700 (zeta close to 1): exp(700.5) would still be finite, but the braking depth it
+    multiplies is not far from overflow; the design reports it instead of computing."""
+    ratio = 700.5 / math.pi  # zeta / sqrt(1 - zeta^2)
+    zeta = ratio / math.sqrt(1.0 + ratio**2)
+    result = design(3, 1.0, 1.0, 2.0 * zeta, 0.5, 1.0)
+    assert not result.feasible and "the 3-step design overflows" in result.reason
+
+
+@pytest.mark.parametrize(("c", "feasible"), [(10.0, False), (2.0, True)])
+def test_the_four_step_design_exists_only_where_the_rebound_reaches_the_rest(c, feasible):
+    """It does not exist where 1 - Fd/Qm > exp(-zeta (pi - 2 acos zeta) / sqrt(1 - zeta^2)), with Fd/Qm = 0.1:
+    zeta = 0.5 gives 0.9 > 0.546 (none), zeta = 0.1 gives 0.9 < 0.98 (one)."""
+    zeta = c / 20.0
+    assert (1 - 0.1 > math.exp(-zeta * (math.pi - 2 * math.acos(zeta)) / math.sqrt(1 - zeta**2))) is not feasible
+    result = design(4, 1.0, 100.0, c, 1.0, 10.0)
+    assert result.feasible is feasible
+    if not feasible:
+        assert result.reason.startswith("the 4-step design does not exist: after grazing, the +Qm rebound peaks")
