@@ -187,6 +187,7 @@ def run(module: str, first: list[str], both: list[str], scratch: Path, sample: i
     started = time.perf_counter()
     project = scratch / "project"
     copy_project(project)
+    (scratch / "module.sha256").write_text(_sha256(ROOT / module))  # what --recheck must still find
     environment = _environment(project)
     session = scratch / "session.sqlite"
     config = _configure(module, first, scratch / "first.toml")
@@ -213,7 +214,7 @@ def recheck(module: str, first: list[str], both: list[str], scratch: Path) -> in
     """The survivors of an earlier run (kept in ``scratch``) against the tests of the working tree now."""
     started = time.perf_counter()
     project = scratch / "project"
-    if (project / module).read_bytes() != (ROOT / module).read_bytes():
+    if (scratch / "module.sha256").read_text() != _sha256(ROOT / module):
         raise SystemExit(f"{module} has changed since the run kept in {scratch}: run it anew")
     shutil.rmtree(project)
     copy_project(project)
@@ -253,6 +254,12 @@ def _exec_in_two_phases(module: str, first: list[str], both: list[str], scratch:
             config = _configure(module, both, scratch / "both.toml")
             subprocess.run([*COSMIC_RAY, "exec", str(config), str(session)], cwd=project,
                            env=_environment(project), check=True)
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 COSMIC_RAY = [sys.executable, "-m", "cosmic_ray.cli"]  # its console script, run by this interpreter
