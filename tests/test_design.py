@@ -547,3 +547,19 @@ def test_the_four_step_design_exists_only_where_the_rebound_reaches_the_rest(c, 
     assert result.feasible is feasible
     if not feasible:
         assert result.reason.startswith("the 4-step design does not exist: after grazing, the +Qm rebound peaks")
+
+
+def test_a_phase_of_zero_length_is_allowed():
+    """Switch times need only not decrease: the 2-step schedule with a +Qm phase of no length between is valid."""
+    planned = design(2, **PAPER)
+    t1 = planned.switch_times[0]
+    assert design_module.verify_schedule((-10.0, 10.0, 5.0), (t1, t1), planned.v_approach, 1.0, 100.0, 2.0,
+                                         5.0) is None
+
+
+@pytest.mark.parametrize(("name", "value", "bound"), [("m", 0.0, "> 0"), ("k", 0.0, "> 0"), ("c", -0.1, ">= 0"),
+                                                      ("Fd", 0.0, "> 0")])
+def test_a_value_out_of_range_is_named_with_its_bound(name, value, bound):
+    with pytest.raises(ValueError) as refused:
+        design(2, **{**PAPER, name: value})
+    assert str(refused.value) == f"{name} must be finite and {bound}, got {name}={value!r}"
