@@ -44,37 +44,45 @@ ROOT = Path(__file__).resolve().parent.parent
 EQUIVALENTS = ROOT / "mutation" / "equivalent.toml"
 
 # The behavioural tests of each module (first match wins), in two sets: every mutant meets the first (fast)
-# set, a mutant that survives it meets both (the first one's files whole, without its -k selection).  Not
-# included: tests that compare sources with stored copies (tests/test_dist.py, the identical-copies test of
-# tests/test_fmu_imports.py), which any change of an FMU source fails for reasons of its own.  Missing
-# files are left out (a module's tests may not exist yet).
+# set, a mutant that survives it meets the second (more of them; none: the first is all).  Not included:
+# tests that compare sources with stored copies (tests/test_dist.py, the identical-copies test of
+# tests/test_fmu_imports.py), which any change of an FMU source fails for reasons of its own, and the
+# command-line tests of the design (they run the same functions, 20 s more per mutant).  Missing files are
+# left out (a module's tests may not exist yet).
+PLANT = ["tests/test_plant_physics.py", "tests/test_properties_plant.py", "tests/test_plant_fmu.py"]
 TESTS = {
-    "fmu_src/plant/contact_plant_physics.py": (["tests/test_plant_physics.py"],
-                                               ["tests/test_properties_plant.py", "tests/test_plant_fmu.py"]),
-    "fmu_src/plant/contact_plant_roots.py": (["tests/test_roots.py"], ["tests/test_plant_physics.py"]),
-    "fmu_src/plant/ContactPlant.py": (["tests/test_plant_fmu.py"], ["tests/test_properties_plant.py"]),
+    "fmu_src/plant/contact_plant_physics.py": (["tests/test_plant_physics.py"], PLANT),
+    "fmu_src/plant/contact_plant_roots.py": (["tests/test_roots.py"], ["tests/test_roots.py", *PLANT]),
+    "fmu_src/plant/ContactPlant.py": (["tests/test_plant_fmu.py"], PLANT),
     "fmu_src/controller/bangbang_design.py": (["tests/test_design.py", "-k", "not cli and not fmu"],
                                               ["tests/test_design.py"]),
     "fmu_src/controller/bangbang_robust.py": (["tests/test_robust.py", "-k",
                                                "not cli and not fmu and not other_plants"],
-                                              ["tests/test_robust.py"]),
-    "fmu_src/controller/bangbang_schedule.py": (["tests/test_schedule.py"], ["tests/test_controller_fmu.py"]),
-    "fmu_src/controller/bangbang_roots.py": (["tests/test_roots.py"], ["tests/test_design.py"]),
+                                              ["tests/test_robust.py", "-k", "not cli"]),
+    "fmu_src/controller/bangbang_schedule.py": (["tests/test_schedule.py"],
+                                                ["tests/test_schedule.py", "tests/test_controller_fmu.py"]),
+    "fmu_src/controller/bangbang_roots.py": (["tests/test_roots.py"], ["tests/test_roots.py", "tests/test_design.py"]),
     "fmu_src/controller/BangBangController.py": (["tests/test_controller_fmu.py"], []),
     "fmu_src/*_pythonfmu.py": (["tests/test_exit.py"], []),
-    "harness/reference.py": (["tests/test_reference.py"], ["tests/test_against_reference.py"]),
+    "harness/reference.py": (["tests/test_reference.py"],
+                             ["tests/test_reference.py", "tests/test_against_reference.py"]),
     "harness/outcomes.py": (["tests/test_sweep_outcomes.py", "-k", "hand_made or between_samples or never"],
                             ["tests/test_sweep_outcomes.py"]),
     "harness/design.py": (["tests/test_design.py"], []),
-    "harness/scenario*.py": (["tests/test_cosimulation.py"], ["tests/test_ssp.py"]),
-    "harness/sweep_*.py": (["tests/test_sweep_outcomes.py"], ["tests/cosim/test_sweep.py"]),
-    "harness/cosim/archive.py": (["tests/cosim/test_archive.py"], ["tests/test_hardening.py"]),
-    "harness/cosim/ssp.py": (["tests/test_ssp.py"], ["tests/test_hardening.py"]),
-    "harness/cosim/fmu_cache.py": (["tests/cosim/test_reuse.py"], ["tests/cosim/test_pythonfmu_refcount.py"]),
-    "harness/cosim/sweep.py": (["tests/cosim/test_sweep_specs.py"], ["tests/cosim/test_sweep.py"]),
+    "harness/scenario*.py": (["tests/test_cosimulation.py"], ["tests/test_cosimulation.py", "tests/test_ssp.py"]),
+    "harness/sweep_*.py": (["tests/test_sweep_outcomes.py"],
+                           ["tests/test_sweep_outcomes.py", "tests/cosim/test_sweep.py"]),
+    "harness/cosim/archive.py": (["tests/cosim/test_archive.py"],
+                                 ["tests/cosim/test_archive.py", "tests/test_hardening.py"]),
+    "harness/cosim/ssp.py": (["tests/test_ssp.py"], ["tests/test_ssp.py", "tests/test_hardening.py"]),
+    "harness/cosim/fmu_cache.py": (["tests/cosim/test_reuse.py"],
+                                   ["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py"]),
+    "harness/cosim/sweep.py": (["tests/cosim/test_sweep_specs.py"],
+                               ["tests/cosim/test_sweep_specs.py", "tests/cosim/test_sweep.py"]),
     "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"], []),
-    "harness/cosim/*.py": (["tests/cosim/test_master_events.py"], ["tests/cosim/test_c_fmus.py",
-                           "tests/cosim/test_cli_generic.py", "tests/test_reliability.py"]),
+    "harness/cosim/*.py": (["tests/cosim/test_master_events.py"],
+                           ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py",
+                            "tests/cosim/test_cli_generic.py", "tests/test_reliability.py"]),
 }
 
 OPERATORS = [  # regular expressions matching the whole operator name
@@ -89,16 +97,11 @@ OPERATORS = [  # regular expressions matching the whole operator name
 
 
 def tests_for(module: str) -> tuple[list[str], list[str]]:
-    """The first and the further test arguments for ``module`` (files that do not exist left out)."""
-    for pattern, (first, further) in TESTS.items():
+    """The first and the second test arguments for ``module`` (files that do not exist left out)."""
+    for pattern, (first, second) in TESTS.items():
         if fnmatch.fnmatch(module, pattern):
-            return _existing(first), _existing(further)
+            return _existing(first), _existing(second)
     raise SystemExit(f"mutation/run.py: no tests are configured for {module!r}; add it to TESTS")
-
-
-def _unselected(arguments: list[str]) -> list[str]:
-    """The test files of ``arguments`` without a ``-k`` selection (the second set runs them whole)."""
-    return [a for i, a in enumerate(arguments) if a != "-k" and (i == 0 or arguments[i - 1] != "-k")]
 
 
 def _existing(arguments: list[str]) -> list[str]:
@@ -164,15 +167,14 @@ def main(argv=None) -> int:
     module = Path(args.module).as_posix()
     if not (ROOT / module).is_file():
         parser.error(f"{module!r} is not a file of this project")
-    first, further = tests_for(module)
+    first, second = tests_for(module)
     if not first:
-        first, further = further, []
-    everything = _unselected(first) + [test for test in further if test not in _unselected(first)]
+        first, second = second, []
     if args.recheck:
-        return recheck(module, first, everything if further and not args.fast else [], args.recheck)
+        return recheck(module, first, second if not args.fast else [], args.recheck)
     scratch = Path(tempfile.mkdtemp(prefix="mutation-"))
     try:
-        return run(module, first, everything if further and not args.fast else [], scratch, args.sample)
+        return run(module, first, second if not args.fast else [], scratch, args.sample)
     finally:
         if args.keep:
             print(f"scratch folder: {scratch}")
