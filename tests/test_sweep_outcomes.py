@@ -84,3 +84,21 @@ def test_latency_is_a_delay_of_the_controllers_detection(built_fmus, latency):
     plain = Master(system, step=1e-2).simulate(0.0, 1.0)
     zero = DelayedInputMaster(system, step=1e-2, delays={"controller.Fc": 0.0}).simulate(0.0, 1.0)
     assert plain.values.tobytes() == zero.values.tobytes()
+
+
+def test_a_force_on_the_edge_of_the_band_counts_as_settled():
+    """|Fc - Fd| <= 2 % of Fd, the edge included (Fd = 50 N: 51 N is exactly 2 % off)."""
+    measured = contact_outcomes(_result([0.5, 1.0, 1.5], [40.0, 51.0, 49.0], [True] * 3, [1] * 3, [-0.5] * 3,
+                                        Fd=50.0))
+    assert measured["settle_time"] == 1.0
+
+
+def test_a_run_inside_the_band_from_its_first_row_settles_there():
+    measured = contact_outcomes(_result([0.5, 1.0, 1.5], [5.0, 5.05, 4.99], [True] * 3, [1] * 3, [-0.05] * 3))
+    assert measured["settle_time"] == 0.5
+
+
+def test_the_impacts_are_those_counted_at_the_last_row():
+    measured = contact_outcomes(_result([0.0, 0.5, 1.0], [0.0, 0.0, 3.0], [False, False, True], [0, 0, 1],
+                                        [0.0] * 3))
+    assert measured["impacts"] == 1 and measured["contact_time"] == 1.0
