@@ -22,6 +22,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+import worker_exit  # noqa: E402 - a worker that crashes at exit fails the run (registered below)
+
 import build_fmu  # noqa: E402
 
 
@@ -92,7 +94,9 @@ def crash_fmu(c_fmus, tmp_path_factory) -> Path:
     return build_crash_fmu(tmp_path_factory.mktemp("crash-fmu"))
 
 
-_exit_status = 0
+def pytest_configure(config):
+    if not config.pluginmanager.has_plugin("worker_exit"):
+        config.pluginmanager.register(worker_exit, "worker_exit")
 
 
 def null_device_problem(path: str = "/dev/null") -> str | None:
@@ -110,27 +114,7 @@ def null_device_problem(path: str = "/dev/null") -> str | None:
 def pytest_sessionfinish(session, exitstatus):
     """After every test: the system's /dev/null must still be a character device (issue 24: outputs pointed at it
     used to replace it with a regular file, as root)."""
-    global _exit_status
     problem = null_device_problem()
     if problem is not None:
         print(f"\nERROR: after the tests, {problem}: a test or the code under test replaced it", file=sys.stderr)
-        session.exitstatus = exitstatus = pytest.ExitCode.TESTS_FAILED
-    _exit_status = int(exitstatus)
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_unconfigure(config):
-    """After the report: end the test process without Python's finalization.
-
-    The narrowest work-around left for PythonFMU 0.7.0's exit defects (README, Known limits): the CLI, plain
-    scripts and worker processes exit cleanly through finalization (``python -m harness exitcheck``, and
-    ``tests/test_exit.py`` runs them), but this process loads dozens of FMU contents and hundreds of instances,
-    and one full run of the suite, every test passed, still died with SIGSEGV in finalization (exit 139)."""
-    import os
-
-    from harness.cosim import fmu_cache
-
-    fmu_cache.remove_folders()  # what atexit would have done
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(_exit_status)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
