@@ -92,6 +92,7 @@ def test_an_idle_instance_whose_reset_fails_fatally_is_discarded_not_freed(c_fmu
     from harness.cosim import fmu_cache
 
     system = System([Instance("counter", c_fmus["Counter"])])
+    fmu_cache.clear()  # (earlier tests may have left several; the pool's reset check adds one)
     Master(system, step=0.5).simulate(0.0, 1.0)  # leaves an idle instance named "counter"
     for status, freed in ((4, 0), (3, 1)):
         (idle,) = fmu_cache.load(c_fmus["Counter"]).idle[("CoSimulation", "counter")]

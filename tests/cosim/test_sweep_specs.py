@@ -167,16 +167,22 @@ def test_cli_interrupted_then_resumed_runs_each_scenario_once(tmp_path):
     import signal
     import time
 
+    from pythonfmu import FmuBuilder
+
+    # A plant whose every doStep sleeps 5 ms: 0.5 s a scenario, so the six left when the signal is sent take
+    # three seconds, and the sweep cannot finish before the signal arrives however loaded the machine is
+    slow = FmuBuilder.build_FMU(ROOT / "tests" / "fmus" / "HangingPlant.py", dest=tmp_path / "fmu",
+                                canGetAndSetFMUstate=True)
     table = tmp_path / "long.csv"
-    # 10 s simulated per scenario (about 70 ms): the 20 left when the signal is sent take over a second, so that
-    # the sweep cannot finish before the signal arrives, even on a loaded machine
-    args = [sys.executable, "-m", "harness", "sweep", "--vary", "plant.k", "99.96:100.04:24", "--output", str(table),
-            "--no-progress", "--no-map", "--workers", "1", "--chunk-size", "1", "--stop-time", "10"]
+    args = [sys.executable, "-m", "harness", "sweep", "--vary", "plant.hang_time", "1:8:8", "--plant-fmu", str(slow),
+            "--start-values", "plant.step_sleep", "0.005", "--output", str(table), "--no-progress", "--no-map",
+            "--workers", "1", "--chunk-size", "1", "--stop-time", "1"]
+    count = 8
     env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
     running = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     partial = tmp_path / "long.incomplete.csv"  # the table until the sweep is done
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and (not partial.exists() or len(partial.read_text().splitlines()) < 5):
+    while time.monotonic() < deadline and (not partial.exists() or len(partial.read_text().splitlines()) < 3):
         time.sleep(0.05)
     running.send_signal(signal.SIGINT)  # Ctrl-C
     _, err = running.communicate(timeout=60)
@@ -184,12 +190,12 @@ def test_cli_interrupted_then_resumed_runs_each_scenario_once(tmp_path):
     assert "--resume continues" in err
     assert not table.exists()
     before = {line.split(",")[0]: line for line in partial.read_text().splitlines()[1:]}
-    assert 4 <= len(before) < 24
+    assert 2 <= len(before) < count
     done = subprocess.run([*args, "--resume"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert f"24 scenarios, {24 - len(before)} run now" in done.stdout
+    assert f"{count} scenarios, {count - len(before)} run now" in done.stdout
     after = {line.split(",")[0]: line for line in table.read_text().splitlines()[1:]}
-    assert sorted(after, key=int) == [str(i) for i in range(24)]
+    assert sorted(after, key=int) == [str(i) for i in range(count)]
     assert all(after[index] == line for index, line in before.items())  # kept as written, wall time included
     assert not partial.exists()
 
