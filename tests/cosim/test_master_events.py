@@ -35,6 +35,11 @@ def test_crossed_on_literal_samples(previous, current, direction, is_real, expec
     assert events.crossed(previous, current, direction, is_real) == expected
 
 
+def test_crossed_reads_a_real_indicator_in_both_directions_by_default():
+    assert events.crossed(0.2, 0.4) == 0  # a Real signal that rises without changing sign: no event
+    assert events.crossed(1.0, -1.0) == -1 and events.crossed(-1.0, 1.0) == 1
+
+
 def test_locate_converges_fast_on_a_sign_change():
     root = math.acos(0.2) / 3
 
@@ -60,6 +65,66 @@ def test_locate_on_a_signal_clamped_at_zero_after_the_event():
 def test_locate_without_values_bisects():
     lo, hi, trials = events.locate(lambda s: (s >= 0.123456789, None), 0.0, None, 1.0, None, 1e-10)
     assert lo <= 0.123456789 <= hi and hi - lo <= 1e-10 and trials <= 35
+
+
+def locate_on(signal, tolerance):
+    """``events.locate`` on ``signal`` over [0, 1]: an event is a change of its sign (-1, 0, +1)."""
+    start = signal(0.0)
+
+    def event_at(s):
+        value = signal(s)
+        return events.sign(value) != events.sign(start), value
+
+    return events.locate(event_at, 0.0, start, 1.0, signal(1.0), tolerance)
+
+
+@pytest.mark.parametrize(("name", "signal", "tolerance", "measured"), [
+    # gaps that reach zero and stay there (the contact's): extrapolated to their zero, closed just after it
+    ("quadratic gap", lambda s: max(0.3 - s - s * s, 0.0), 1e-10, 12),
+    ("linear gap", lambda s: max(0.6 - s, 0.0), 1e-10, 10),
+    ("cubic gap", lambda s: max(0.2 - s * s * s, 0.0), 1e-10, 12),
+    ("cubic gap, coarser", lambda s: max(0.37 - s * s * s, 0.0), 1e-8, 12),
+    ("gap at rest, then closing", lambda s: min(0.3, max(0.0, 0.8 - s)), 1e-10, 11),
+    # sign changes: Illinois, bisection where it stalls
+    ("steep power", lambda s: (s * s * s * s) * (s * s * s * s) - 0.5, 1e-10, 21),
+    ("root near the regula falsi point", lambda s: (0.5 - s) * (0.2 + 5 * s), 1e-6, 11),
+])
+def test_locate_needs_no_more_trials_than_measured(name, signal, tolerance, measured):
+    """Every trial is a rollback and a step of every FMU: a slip in the locator that costs even one trial more on
+    these signals fails (bisection would need 20 to 34; the signals are plain arithmetic, the same everywhere)."""
+    lo, hi, trials = locate_on(signal, tolerance)
+    assert hi - lo <= tolerance and events.crossed(signal(lo), signal(hi)) != 0
+    assert trials <= measured
+
+
+def test_locate_on_a_triple_root_needs_at_most_half_again_what_bisection_needs():
+    """Regula falsi stalls on a root where the signal is flat (measured: 48 trials; bisection needs 34)."""
+    lo, hi, trials = locate_on(lambda s: (s - 0.35) * (s - 0.35) * (s - 0.35), 1e-10)
+    assert lo <= 0.35 <= hi and hi - lo <= 1e-10
+    assert trials <= 1.5 * 34
+
+
+def test_locate_bisects_an_integer_indicator_in_exactly_log2_trials():
+    lo, hi, trials = events.locate(lambda s: (s >= 0.123456789, None), 0.0, None, 1.0, None, 2.0 ** -10)
+    assert (lo, hi, trials) == (0.123046875, 0.1240234375, 10)  # the bracket is exactly the tolerance wide
+
+
+def test_locate_gives_up_after_200_trials_and_says_so():
+    calls = []
+
+    def event_at(s):
+        calls.append(s)
+        return s >= 0.5, None
+
+    with pytest.raises(RuntimeError, match=r"did not converge in 200 trials: bracket \[0.49999999999999994, 0.5\]"):
+        events.locate(event_at, 0.0, None, 1.0, None, 0.0)  # no bracket of two floats is 0 wide
+    assert len(calls) == 200
+
+
+def test_a_trial_is_kept_a_thousandth_of_the_bracket_inside_it():
+    """A regula falsi point closer to an end than that would shrink the bracket by next to nothing."""
+    assert events.next_trial(events.Bracket(0.0, 1.0, 1.0, -1000.0)) == 0.001
+    assert events.next_trial(events.Bracket(0.0, 1.0, 1.0, -1.0)) == 0.5
 
 
 # --- through FMUs ---------------------------------------------------------------------------------------
