@@ -82,6 +82,10 @@ TESTS = {
     "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"], []),
     "harness/cosim/events.py": (["tests/cosim/test_master_events.py"],
                                 ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py"]),
+    "harness/cosim/variables.py": (["tests/cosim/test_variables.py"],
+                                   ["tests/cosim/test_variables.py",
+                                    "tests/test_hardening.py::test_start_values_are_converted_to_their_type_or_refused",
+                                    "tests/cosim/test_c_fmus.py"]),
     "harness/cosim/connections.py": (["tests/cosim/test_connections.py", "-k", "not master and not command_line"],
                                      ["tests/cosim/test_connections.py"]),
     "harness/cosim/*.py": (["tests/cosim/test_master_events.py"],
@@ -111,10 +115,10 @@ def tests_for(module: str) -> tuple[list[str], list[str]]:
 def _existing(arguments: list[str]) -> list[str]:
     kept, skip_value = [], False
     for argument in arguments:
-        if skip_value or argument.startswith("-") or (ROOT / argument).exists():
-            kept.append(argument)
+        if skip_value or argument.startswith("-") or (ROOT / argument.partition("::")[0]).exists():
+            kept.append(argument)  # a file, or a test of one (tests/x.py::test_y)
         skip_value = argument == "-k"
-    return kept if any((ROOT / argument).is_file() for argument in kept) else []
+    return kept if any((ROOT / argument.partition("::")[0]).is_file() for argument in kept) else []
 
 
 def copy_project(destination: Path) -> None:

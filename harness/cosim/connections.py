@@ -168,10 +168,12 @@ def check_connections(connections: Iterable, variables: Mapping[str, Mapping[str
 def check_instances(connections: Iterable, instances: Mapping[str, object]) -> None:
     """The master's check at set-up: ``instances`` maps each instance name to an object with ``variables``
     (``{name: ModelVariable}``) and ``description`` (its model description).  Errors raise
-    ``ConnectionCheckError``; unit mismatches are warnings (``UnitMismatchWarning``), as the Python API has no
-    flag for them (``warnings.simplefilter("error", UnitMismatchWarning)`` makes them errors)."""
+    ``ConnectionCheckError``; unit mismatches are warnings (``UnitMismatchWarning``, attributed to the line that
+    called ``Master.simulate``), as the Python API has no flag for them (``warnings.simplefilter("error",
+    UnitMismatchWarning)`` makes them errors)."""
     variables = {name: instance.variables for name, instance in instances.items()}
     definitions = {name: {unit.name: unit for unit in getattr(instance.description, "unitDefinitions", None) or []}
                    for name, instance in instances.items()}
     for mismatch in check_connections(connections, variables, definitions, allow_unit_mismatch=True):
-        warnings.warn(mismatch, UnitMismatchWarning, stacklevel=4)
+        # up from here: Master._plan, _load, _simulate, simulate, and the caller's line
+        warnings.warn(mismatch, UnitMismatchWarning, stacklevel=6)

@@ -101,6 +101,85 @@ def test_two_names_of_one_unit_agree_by_their_definitions():
     assert check_connections([Connection("a.y", "b.u")], variables, definitions) == []
 
 
+@pytest.mark.parametrize(("source", "target", "exact"), [
+    ("Float32", "Float64", True), ("Float32", "Real", True), ("Float64", "Float32", False), ("Real", "Float32", False),
+    ("Int32", "Float64", True), ("UInt32", "Float64", True), ("Int64", "Float64", False), ("UInt64", "Real", False),
+    ("Int16", "Float32", True), ("UInt16", "Float32", True), ("Int32", "Float32", False), ("Integer", "Float32", False),
+    ("Int8", "Int16", True), ("UInt8", "Int16", True), ("UInt32", "Int64", True), ("Int32", "Int64", True),
+    ("Int32", "UInt32", False), ("UInt8", "Int8", False), ("Int8", "UInt64", False), ("Int64", "Int32", False),
+    ("Enumeration", "Int32", True), ("Enumeration", "Int64", True), ("Enumeration", "Int16", False),
+    ("Boolean", "Float32", True), ("Boolean", "UInt8", True), ("Float64", "Boolean", False),
+])
+def test_exact_conversions_between_fmi3_types(source, target, exact):
+    """A double holds every integer up to 2**53, a float up to 2**24; a wider integer type every value of a
+    narrower one of the same signedness (or an unsigned one of half its width)."""
+    variables = {"a": {"y": var(source)}, "b": {"u": var(target)}}
+    errors, _ = connection_problems([ConvertingConnection("a.y", "b.u")], variables)
+    assert errors == ([] if exact else [f"connection a.y -> b.u: types differ ({source} into {target}) and no "
+                                        "conversion is exact (exact ones: an integer into a real or a wider integer "
+                                        "that holds every value, a Float32 into a Float64, a Boolean into a "
+                                        "number)"])
+
+
+def test_a_converting_connection_is_a_value_as_a_connection_is():
+    """Equal when it names the same ends, hashable (a set of connections, a dict keyed by them), immutable."""
+    from dataclasses import FrozenInstanceError
+
+    link = ConvertingConnection("a.i", "b.free")
+    assert link == ConvertingConnection("a.i", "b.free") and len({link, ConvertingConnection("a.i", "b.free")}) == 1
+    with pytest.raises(FrozenInstanceError):
+        link.target = "b.w"
+
+
+def test_every_connection_is_checked_and_the_first_problem_raised():
+    links = [Connection("a.x", "b.u"), Connection("a.free", "b.u"),  # two sources
+             Connection("a.nothing", "b.b"), Connection("a.x", "b.nothing"),  # names left to the checks of names
+             Connection("a.s", "b.free"),  # a String into a Real
+             Connection("a.b", "b.i"),  # exact, not asked for
+             Connection("a.x", "b.w")]  # m into N
+    errors, mismatches = connection_problems(links, VARIABLES)
+    assert [error.split(":")[0] for error in errors] == ["b.u has two sources, a.x and a.free",
+                                                         "connection a.s -> b.free", "connection a.b -> b.i"]
+    assert mismatches == ["connection a.x -> b.w: units differ, a.x is in m and b.w in N (nothing is converted)"]
+    with pytest.raises(ConnectionCheckError) as raised:
+        check_connections(links, VARIABLES, allow_unit_mismatch=True)
+    assert str(raised.value) == errors[0]
+
+
+def test_only_real_variables_have_units_to_compare():
+    variables = {"a": {"n": SimpleNamespace(type="Integer", unit="m", declaredType=None)},
+                 "b": {"n": SimpleNamespace(type="Integer", unit="s", declaredType=None)}}
+    assert unit_of(variables["a"]["n"]) is None and unit_of(None) is None
+    assert connection_problems([Connection("a.n", "b.n")], variables) == ([], [])
+
+
+def test_an_exponent_a_base_unit_leaves_out_is_zero():
+    assert same_unit("m", "metre", {"m": base(m=1)}, {"metre": base(m=1, kg=0, s=0)})
+
+
+def test_the_set_up_check_compares_units_by_the_fmus_unit_definitions():
+    """``check_instances``, the master's check at set-up: units of two names with one definition agree, a
+    mismatch is a warning (the Python API has no flag for it), an error only where warnings are made errors."""
+    from harness.cosim.connections import check_instances
+
+    newton = base(kg=1, m=1, s=-2)
+    instances = {"a": SimpleNamespace(variables={"y": var("Real", "N")},
+                                      description=SimpleNamespace(unitDefinitions=[SimpleNamespace(name="N",
+                                                                                                   **vars(newton))])),
+                 "b": SimpleNamespace(variables={"u": var("Real", "kg.m/s2"), "w": var("Real", "m")},
+                                      description=SimpleNamespace(unitDefinitions=[
+                                          SimpleNamespace(name="kg.m/s2", **vars(newton))])),
+                 "c": SimpleNamespace(variables={"u": var("Real", "N")}, description=SimpleNamespace())}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_instances([Connection("a.y", "b.u"), Connection("a.y", "c.u")], instances)  # nothing to say
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_instances([Connection("a.y", "b.w")], instances)
+    assert [(w.category, str(w.message)) for w in caught] == [
+        (UnitMismatchWarning, "connection a.y -> b.w: units differ, a.y is in N and b.w in m (nothing is converted)")]
+
+
 # --- through the master and the command line, on the C test FMUs and the project's FMUs --------------------
 
 def test_the_master_refuses_a_string_into_a_real_before_the_run(c_fmus):
@@ -133,6 +212,8 @@ def test_the_master_refuses_two_sources_and_warns_of_units(c_fmus):
     assert [str(w.message) for w in caught if w.category is UnitMismatchWarning] == [
         "connection plant.x1 -> controller.Fc: units differ, plant.x1 is in m and controller.Fc in N "
         "(nothing is converted)"]
+    # the warning names the line that called simulate (it named a line of master.py)
+    assert [Path(w.filename).name for w in caught if w.category is UnitMismatchWarning] == [Path(__file__).name]
 
 
 def run_cli(*args, cwd):
