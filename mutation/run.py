@@ -50,6 +50,20 @@ EQUIVALENTS = ROOT / "mutation" / "equivalent.toml"
 # command-line tests of the design (they run the same functions, 20 s more per mutant).  Missing files are
 # left out (a module's tests may not exist yet).
 PLANT = ["tests/test_plant_physics.py", "tests/test_properties_plant.py", "tests/test_plant_fmu.py"]
+HANGS = [f"tests/test_hardening.py::{name}" for name in (  # the API's stops, timeouts and hangs (seconds each)
+    "test_a_slow_run_stops_at_the_timeout_with_what_it_recorded",
+    "test_a_doStep_looping_in_python_is_interrupted_and_named",
+    "test_on_hang_is_called_when_a_native_call_cannot_be_interrupted",
+    "test_a_terminate_looping_in_python_is_interrupted_and_the_complete_result_kept",
+    "test_a_parameter_read_after_initialization_that_hangs_is_interrupted_and_named")]
+MASTER_FAST = ["tests/cosim/test_c_fmus.py", "tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_c_fmus3.py",
+               "tests/cosim/test_master_events.py", "tests/test_cosimulation.py"]
+MASTER = [*MASTER_FAST, "tests/test_forms.py", "tests/cosim/test_messages.py",
+          "tests/cosim/test_experiment.py", "tests/cosim/test_connections.py", "tests/test_reliability.py",
+          "tests/cosim/test_pythonfmu_refcount.py", "tests/cosim/test_progress.py",
+          *HANGS]
+ME_FAST = ["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_c_fmus3.py"]
+ME = [*ME_FAST, "tests/test_forms.py", "tests/cosim/test_messages.py", "tests/cosim/test_c_fmus.py"]
 TESTS = {
     "fmu_src/plant/contact_plant_physics.py": (["tests/test_plant_physics.py"], PLANT),
     "fmu_src/plant/contact_plant_roots.py": (["tests/test_roots.py"], ["tests/test_roots.py", *PLANT]),
@@ -80,6 +94,15 @@ TESTS = {
     "harness/cosim/sweep.py": (["tests/cosim/test_sweep_specs.py"],
                                ["tests/cosim/test_sweep_specs.py", "tests/cosim/test_sweep.py"]),
     "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"], []),
+    # The master and its instance kinds: the small C FMUs first (seconds), then the project's FMUs.
+    "harness/cosim/master.py": (MASTER_FAST, MASTER),
+    "harness/cosim/watchdog.py": (HANGS, ["tests/test_hardening.py", "tests/cosim/test_progress.py"]),
+    "harness/cosim/instances/model_exchange.py": (ME_FAST, ME),
+    "harness/cosim/instances/integrators.py": (ME_FAST, ME),
+    "harness/cosim/instances/fmi3_*.py": (["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_c_fmus3.py"],
+                                          ["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_c_fmus3.py",
+                                           "tests/test_forms.py", "tests/cosim/test_messages.py"]),
+    "harness/cosim/instances/*.py": (MASTER_FAST, MASTER),
     "harness/cosim/*.py": (["tests/cosim/test_master_events.py"],
                            ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py",
                             "tests/cosim/test_cli_generic.py", "tests/test_reliability.py"]),
@@ -107,10 +130,10 @@ def tests_for(module: str) -> tuple[list[str], list[str]]:
 def _existing(arguments: list[str]) -> list[str]:
     kept, skip_value = [], False
     for argument in arguments:
-        if skip_value or argument.startswith("-") or (ROOT / argument).exists():
-            kept.append(argument)
+        if skip_value or argument.startswith("-") or (ROOT / argument.partition("::")[0]).exists():
+            kept.append(argument)  # a file, or one test of it (file::test)
         skip_value = argument == "-k"
-    return kept if any((ROOT / argument).is_file() for argument in kept) else []
+    return kept if any((ROOT / argument.partition("::")[0]).is_file() for argument in kept) else []
 
 
 def copy_project(destination: Path) -> None:
