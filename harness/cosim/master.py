@@ -355,6 +355,7 @@ class Master(Watchdog):
         self.rows: list[tuple] = []
         self.parameters = {}
         self._ended_by = None
+        self._last_crossing = None  # the time of the last state event seen (recorded or not)
         self._activity = None
         self._loop_done = False  # every step taken: the result is complete whatever happens when closing
         self._reached = start_time  # the end of the step being taken (for messages)
@@ -541,16 +542,18 @@ class Master(Watchdog):
 
     def _add_state_event(self, when: float, crossing: tuple[str, int], repeats: int, kind: str = "state") -> int:
         """Record a state event at ``when`` unless it is the one just recorded (two indicators of one event may
-        cross a few ulps apart: that is still one event); returns the count of such repeats."""
+        cross a few ulps apart: that is still one event); returns how many crossings in a row each lay within the
+        tolerance of the one before (an indicator that crosses again however short the step: each crossing is
+        located up to a tolerance after the previous one, so that they drift apart, and one in a few is recorded)."""
         name, direction = crossing
         previous = [e for e in self.stats.events if e.kind == "state"][-1:]
-        if not previous or when - previous[0].time > self.tolerance or self.fixed_step:
-            self.stats.events.append(LocatedEvent(when, name, direction, kind))
-            return 0
-        repeats += 1
+        last, self._last_crossing = self._last_crossing, when
+        repeats = repeats + 1 if last is not None and when - last <= self.tolerance and not self.fixed_step else 0
         if repeats > MAX_EVENTS_AT_ONE_INSTANT:
             raise MasterError(f"indicator {name} crosses again and again at t = {when!r} "
                               "(chattering): the co-simulation cannot go on")
+        if not previous or when - previous[0].time > self.tolerance or self.fixed_step:
+            self.stats.events.append(LocatedEvent(when, name, direction, kind))
         return repeats
 
     def _pending_events(self) -> list[FmuInstance]:

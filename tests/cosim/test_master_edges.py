@@ -1,0 +1,198 @@
+"""The master at the edges of what it takes and does, on the small C FMUs: refusals at their boundaries, counts,
+and event paths of mixed systems (found by mutation testing: ``mutation/run.py harness/cosim/master.py``)."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+from c_fmus import MODELS, SOURCES, Var, bounce_times, build
+from c_fmus3 import ball_state
+
+from harness.cosim.master import (
+    MODEL_EXCHANGE,
+    EventIndicator,
+    Instance,
+    Master,
+    MasterError,
+    System,
+)
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def own_fmus(tmp_path_factory, c_fmus):
+    """C FMUs of these tests' own, on tests/cfmus/fmu_frame.c:
+
+    * ``LyingRamp`` — the ramp declaring canGetAndSetFMUstate but refusing fmi2GetFMUstate (with a log message);
+    * ``Flipper`` — ``y`` changes sign at every doStep of positive size, ``flips`` counts them: an indicator on
+      ``y`` crosses however short the step (chattering)."""
+    dest = tmp_path_factory.mktemp("own-c-fmus")
+    ramp = (SOURCES / "Ramp.c").read_text().replace("#define CAN_ROLL_BACK 1",
+                                                    "#undef CAN_ROLL_BACK\n#define CAN_ROLL_BACK 0")
+    flipper = """/* y = +1 or -1, changing sign at every doStep of positive size; Integer flips counts them. */
+#define N_REAL 1
+#define N_INTEGER 1
+#define N_BOOLEAN 0
+#define N_STRING 0
+#define CAN_ROLL_BACK 1
+#include "fmu_frame.c"
+
+static void model_start(Model *m) { m->v.r[0] = -1.0; }
+
+static void model_outputs(Model *m) { (void)m; }
+
+static fmi2Status model_step(Model *m, double t, double h) {
+    (void)t;
+    if (h > 0.0) {
+        m->v.r[0] = -m->v.r[0];
+        m->v.i[0] += 1;
+    }
+    return fmi2OK;
+}
+"""
+    return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
+            "Flipper": build("Flipper", dest, code=flipper,
+                             variables=[Var("y", "Real", "output", 0), Var("flips", "Integer", "output", 0)])}
+
+
+def ramp_system(c_fmus, **options) -> System:
+    return System([Instance("ramp", c_fmus["Ramp"])], **options)
+
+
+# --- what the master refuses, at the boundary ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("step", [0.0, -0.1, math.inf, math.nan])
+def test_a_step_that_is_not_a_finite_positive_number_is_refused_naming_it(step):
+    with pytest.raises(ValueError, match=rf"^step = {re.escape(repr(step))}; allowed: a finite communication step"):
+        Master(System([]), step=step)
+
+
+def test_a_tolerance_not_below_the_step_is_refused_unless_the_steps_are_fixed(c_fmus):
+    with pytest.raises(ValueError, match=r"^tolerance = 0\.1 s is not smaller than the step = 0\.1 s"):
+        Master(ramp_system(c_fmus), step=0.1, tolerance=0.1)
+    result = Master(ramp_system(c_fmus), step=0.1, tolerance=0.1, fixed_step=True).simulate(0.0, 0.3)
+    assert list(result.values["ramp.y"]) == pytest.approx([0.0, 0.1, 0.2, 0.3], abs=1e-15)
+
+
+@pytest.mark.parametrize("timeout", [0.0, -1.0, math.inf, math.nan])
+def test_a_timeout_that_is_not_a_finite_positive_number_is_refused(c_fmus, timeout):
+    with pytest.raises(ValueError, match=rf"^timeout = {re.escape(repr(timeout))}; allowed: a finite number"):
+        Master(ramp_system(c_fmus), step=0.1, timeout=timeout)
+
+
+def test_a_run_within_its_timeout_ends_normally(c_fmus):
+    result = Master(ramp_system(c_fmus), step=0.1, timeout=60.0).simulate(0.0, 0.5)
+    assert result.complete and len(result.values) == 6
+
+
+def test_a_run_of_exactly_max_steps_runs_and_one_step_more_is_refused(c_fmus):
+    result = Master(ramp_system(c_fmus), step=0.1, max_steps=10).simulate(0.0, 1.0)
+    assert result.complete and result.statistics.steps == 10 and len(result.values) == 11
+    with pytest.raises(ValueError, match="takes 11 communication steps, above the limit of 10"):
+        Master(ramp_system(c_fmus), step=0.1, max_steps=10).simulate(0.0, 1.1)
+
+
+def test_a_step_below_the_resolution_of_the_times_is_refused_and_one_above_it_is_not():
+    """1e-16 s added to 1.0 or 2.0 changes nothing (their spacing is 2.2e-16 and 4.4e-16): refused.  From -1.0
+    the grid goes up towards 0, where the spacing is 1.1e-16: -1.0 + 1e-16 is another time, so is 0.5 + 1e-16."""
+    master = Master(System([]), step=1e-16, tolerance=1e-17, max_steps=10**17)
+    with pytest.raises(ValueError, match=r"step = 1e-16 s is below the resolution of the times 1\.0 to 2\.0 s"):
+        master.check_run(1.0, 2.0)
+    master.check_run(-1.0, 0.5)
+
+
+# --- counts ------------------------------------------------------------------------------------------------
+
+
+def test_the_statistics_count_every_dostep_and_the_derivative_evaluations(c_fmus):
+    """A ramp beside a Model Exchange ball: the ball's bounce ends every instance's step, so each is stepped
+    once per communication step, 10 on the grid and one more at the bounce."""
+    system = System([Instance("ramp", c_fmus["Ramp"]),
+                     Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE)])
+    statistics = Master(system, step=0.1).simulate(0.0, 1.0).statistics
+    assert statistics.steps == 11
+    assert statistics.do_step_calls == {"ramp": 11, "ball": 11}
+    assert statistics.derivative_calls["ball"] > 0 and "ramp" not in statistics.derivative_calls
+
+
+# --- time events -------------------------------------------------------------------------------------------
+
+
+def test_each_time_event_source_fires_once_at_its_own_instant_without_a_direction(c_fmus):
+    """Two gains holding the instants 0.25 and 0.45 s (k u) as time-event sources: each fires once, at its own
+    instant, as a time event (direction 0)."""
+    system = System([Instance("early", c_fmus["Gain"], {"u": 0.125}), Instance("late", c_fmus["Gain"], {"u": 0.225})],
+                    time_events=["early.y", "late.y"])
+    events = Master(system, step=0.1).simulate(0.0, 1.0).statistics.events
+    assert [(e.indicator, e.direction, e.kind) for e in events] == [("early.y", 0, "time"), ("late.y", 0, "time")]
+    assert [e.time for e in events] == pytest.approx([0.25, 0.45], abs=1e-15)
+
+
+def test_the_time_events_of_a_model_exchange_fmu_have_no_direction(c_fmus):
+    events = Master(System([Instance("ticker", c_fmus["Ticker"])]), step=0.1).simulate(0.0, 0.6).statistics.events
+    assert [(e.indicator, e.direction, e.kind) for e in events] == [("ticker.nextEventTime", 0, "time")] * 2
+    assert [e.time for e in events] == pytest.approx([0.25, 0.5], abs=1e-15)
+
+
+# --- instances that stop at events of their own ------------------------------------------------------------
+
+
+def test_two_balls_returning_early_at_different_bounces_in_one_step_are_both_exact(c_fmus3):
+    """Two FMI 3.0 balls dropped from 1.0 and 0.8 m return early at their bounces (0.4515 and 0.4039 s), both in
+    the first step of 0.5 s: the first stepped must be set back to the second's earlier bounce, and each bounce
+    is a communication point with both balls at their closed-form states there."""
+    system = System([Instance("high", c_fmus3["BouncingBall3"]), Instance("low", c_fmus3["BouncingBall3"], {"h": 0.8})])
+    result = Master(system, step=0.5).simulate(0.0, 1.0)
+    times = result.values["time"]
+    for bounce in (math.sqrt(1.6 / G), math.sqrt(2.0 / G)):
+        row = np.flatnonzero(np.abs(times - bounce) <= 1e-12)[-1]
+        assert result.values["high.h"][row] == pytest.approx(ball_state(times[row])[0], abs=1e-12)
+        assert result.values["low.h"][row] == pytest.approx(ball_state(times[row], h0=0.8)[0], abs=1e-12)
+
+
+def test_an_instance_that_stopped_early_after_one_without_state_access_stepped_past_is_named(c_fmus3):
+    """The ball without state access (NoState3, bouncing at 0.4515 s) is stepped first, and returns early there;
+    the ball from 0.8 m then returns early at its own bounce, 0.4039 s, which the first has passed already."""
+    system = System([Instance("blind", c_fmus3["NoState3"]), Instance("low", c_fmus3["BouncingBall3"], {"h": 0.8})])
+    with pytest.raises(MasterError, match=r"instance 'low' stopped at an event of its own at t = 0\.4038\d+ s, but "
+                                          r"blind stepped past it already and cannot go back"):
+        Master(system, step=0.5).simulate(0.0, 1.0)
+
+
+def test_an_indicator_on_a_local_of_a_model_exchange_instance_is_read_at_its_event(c_fmus):
+    """der_h (a local, = v) of the ME ball falls through -4.2 m/s at 4.2 / g s, inside the step that ends at the
+    bounce (where v = -4.43 m/s): located there, before the bounce (whose jump of der_h back through -4.2 is part
+    of the bounce, one event)."""
+    system = System([Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE)],
+                    indicators=[EventIndicator("ball.der_h", level=-4.2)])
+    events = Master(system, step=0.1, tolerance=1e-10).simulate(0.0, 1.0).statistics.events
+    assert [(e.indicator, e.direction) for e in events] == [("ball.der_h", -1), ("ball.event_indicator[0]", -1)]
+    assert [e.time for e in events] == pytest.approx([4.2 / G, bounce_times(1.0)[0]], abs=1e-9)
+
+
+# --- failures ----------------------------------------------------------------------------------------------
+
+
+def test_an_fmu_refusing_to_save_its_state_stops_the_run_with_its_message(own_fmus):
+    system = System([Instance("ramp", own_fmus["LyingRamp"])], indicators=[EventIndicator("ramp.y", level=0.25)])
+    with pytest.raises(MasterError, match=r"instance 'ramp' \(LyingRamp\.fmu\) failed in fmiGetFMUState: .*FMU log: "
+                                          r".*this FMU cannot get its state") as caught:
+        Master(system, step=0.1).simulate(0.0, 1.0)
+    assert caught.value.result is not None and not caught.value.result.complete
+
+
+def test_an_indicator_crossing_again_and_again_at_one_instant_stops_the_run(own_fmus):
+    """The flipper's y crosses 0 in every step however short: each crossing is located within the tolerance
+    after the one before (0.4 of it here, so that they drift apart), and the 22nd in a row ends the run at once
+    (before: it went on, a few 1e-11 s per step, until the step limit), with the rows up to the 21st flip."""
+    system = System([Instance("flipper", own_fmus["Flipper"])], indicators=[EventIndicator("flipper.y")])
+    with pytest.raises(MasterError, match=r"^indicator flipper\.y crosses again and again at t = .*\(chattering\)") \
+            as caught:
+        Master(system, step=0.1, tolerance=1e-10, max_steps=1000).simulate(0.0, 1.0)
+    values = caught.value.result.values
+    assert values["flipper.flips"][-1] == 21 and len(values) == 44 and values["time"][-1] < 22e-10
