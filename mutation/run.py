@@ -56,14 +56,17 @@ HANGS = [f"tests/test_hardening.py::{name}" for name in (  # the API's stops, ti
     "test_on_hang_is_called_when_a_native_call_cannot_be_interrupted",
     "test_a_terminate_looping_in_python_is_interrupted_and_the_complete_result_kept",
     "test_a_parameter_read_after_initialization_that_hangs_is_interrupted_and_named")]
-MASTER_FAST = ["tests/cosim/test_c_fmus.py", "tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_c_fmus3.py",
-               "tests/cosim/test_master_events.py", "tests/test_cosimulation.py"]
-MASTER = [*MASTER_FAST, "tests/test_forms.py", "tests/cosim/test_messages.py",
+MASTER_FAST = ["tests/cosim/test_master_edges.py", "tests/cosim/test_c_fmus.py", "tests/cosim/test_master_fmi3_me.py",
+               "-k", "not cli and not usage_errors"]  # 10 s: the C FMUs only, in this process
+MASTER = [*MASTER_FAST[:3], "tests/cosim/test_c_fmus3.py", "tests/cosim/test_master_events.py",
+          "tests/test_cosimulation.py", "tests/test_forms.py", "tests/cosim/test_messages.py",
           "tests/cosim/test_experiment.py", "tests/cosim/test_connections.py", "tests/test_reliability.py",
           "tests/cosim/test_pythonfmu_refcount.py", "tests/cosim/test_progress.py",
           *HANGS]
-ME_FAST = ["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_c_fmus3.py"]
-ME = [*ME_FAST, "tests/test_forms.py", "tests/cosim/test_messages.py", "tests/cosim/test_c_fmus.py"]
+ME_FAST = ["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_master_edges.py",
+           "-k", "not cli and not usage_errors"]
+ME = [*ME_FAST[:2], "tests/cosim/test_c_fmus3.py", "tests/test_forms.py", "tests/cosim/test_messages.py",
+      "tests/cosim/test_c_fmus.py"]
 TESTS = {
     "fmu_src/plant/contact_plant_physics.py": (["tests/test_plant_physics.py"], PLANT),
     "fmu_src/plant/contact_plant_roots.py": (["tests/test_roots.py"], ["tests/test_roots.py", *PLANT]),

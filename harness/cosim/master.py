@@ -259,7 +259,7 @@ class Master(Watchdog):
                 warnings.warn(
                     f"FMU instance(s) {blind} cannot get and set their state (canGetAndSetFMUState=false): "
                     "state events are detected at communication points only, up to one step late",
-                    stacklevel=4,
+                    stacklevel=5,  # the caller of simulate()
                 )
                 self.roll_back = False
         # Two instances that may stop early: the first may have to go back to where the second stopped.
@@ -785,8 +785,9 @@ class Master(Watchdog):
             failed = self.slaves[_split(target)[0]] if target is not None else source
             what = f"setting {target}" if target is not None else "reading its outputs"
             raise self._failure(failed, f"the exchange ({what})", error) from None
-        except SimulationEnded as ended:  # a Model Exchange instance, at an event its inputs caused
-            raise _Terminated(source.name, source.time, source.time, ended.how) from None
+        except SimulationEnded as ended:  # a Model Exchange instance, at an event its inputs caused: a last row
+            recorded = self.rows[-1][0] if self.rows else -math.inf  # there unless there is one at that time
+            raise _Terminated(source.name, source.time, recorded, ended.how) from None
         except InstanceError as error:
             raise MasterError(f"instance {source.name!r} ({source.path.name}) failed in the exchange: {error}") \
                 from None

@@ -13,10 +13,12 @@ from c_fmus3 import ball_state
 
 from harness.cosim.master import (
     MODEL_EXCHANGE,
+    Connection,
     EventIndicator,
     Instance,
     Master,
     MasterError,
+    StartValueError,
     System,
 )
 
@@ -28,6 +30,11 @@ def own_fmus(tmp_path_factory, c_fmus):
     """C FMUs of these tests' own, on tests/cfmus/fmu_frame.c:
 
     * ``LyingRamp`` — the ramp declaring canGetAndSetFMUstate but refusing fmi2GetFMUstate (with a log message);
+    * ``ForgetfulRamp`` — the ramp whose fmi2SetFMUstate fails (with a log message);
+    * ``FussyRamp`` — the ramp failing any doStep that would end between 0.33 and 0.37 s (with a log message);
+    * ``Stopper`` — the ticker (Model Exchange only) ending the simulation at the first fall of its input u
+      through 0 (fmi2NewDiscreteStates' terminateSimulation);
+    * ``Soon`` — the ramp announcing a time event 1e-4 s ahead, always (y = time + 1e-4);
     * ``Flipper`` — ``y`` changes sign at every doStep of positive size, ``flips`` counts them: an indicator on
       ``y`` crosses however short the step (chattering)."""
     dest = tmp_path_factory.mktemp("own-c-fmus")
@@ -54,7 +61,30 @@ static fmi2Status model_step(Model *m, double t, double h) {
     return fmi2OK;
 }
 """
+    frame = (SOURCES / "fmu_frame.c").read_text()
+    forgetful = (SOURCES / "Ramp.c").read_text().replace('#include "fmu_frame.c"', frame.replace(
+        "    if (!CAN_ROLL_BACK || state == NULL) return fmi2Error;",
+        '    log_message(m, fmi2Error, "logStatusError", "this FMU cannot set its state");\n    return fmi2Error;'))
+    fussy = (SOURCES / "Ramp.c").read_text().replace(
+        "static fmi2Status model_step(Model *m, double t, double h) { (void)m; (void)t; (void)h; return fmi2OK; }",
+        """static fmi2Status model_step(Model *m, double t, double h) {
+    if (t + h > 0.33 && t + h < 0.37) {
+        log_message(m, fmi2Error, "logStatusError", "no step may end between 0.33 and 0.37 s");
+        return fmi2Error;
+    }
+    return fmi2OK;
+}""")
+    stopper = (SOURCES / "Ticker.c").read_text().replace("        m->v.r[1] = time;\n",
+                                                         "        m->v.r[1] = time;\n"
+                                                         "        info->terminateSimulation = fmi2True;\n")
+    stopper_dest = dest / "stopper"  # named Ticker, for the Model Exchange interface c_fmus.py gives that name
+    stopper_dest.mkdir()
+    soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
     return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
+            "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
+            "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
+            "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
+            "Stopper": build("Ticker", stopper_dest, code=stopper),
             "Flipper": build("Flipper", dest, code=flipper,
                              variables=[Var("y", "Real", "output", 0), Var("flips", "Integer", "output", 0)])}
 
@@ -95,6 +125,23 @@ def test_a_run_of_exactly_max_steps_runs_and_one_step_more_is_refused(c_fmus):
     assert result.complete and result.statistics.steps == 10 and len(result.values) == 11
     with pytest.raises(ValueError, match="takes 11 communication steps, above the limit of 10"):
         Master(ramp_system(c_fmus), step=0.1, max_steps=10).simulate(0.0, 1.1)
+    assert Master(ramp_system(c_fmus), step=0.1, max_steps=1).simulate(0.0, 0.1).statistics.steps == 1
+
+
+@pytest.mark.parametrize("max_steps", [0, -1, 2.0, True])
+def test_max_steps_must_be_a_whole_number_of_at_least_one(max_steps):
+    with pytest.raises(ValueError, match=rf"^max_steps = {max_steps!r}; allowed: an integer >= 1$"):
+        Master(System([]), step=0.1, max_steps=max_steps)
+
+
+def test_steps_cut_by_events_stop_the_run_at_twice_max_steps_and_1000(own_fmus):
+    """A time-event source that is always 1e-4 s ahead cuts every step: a run of 2 grid steps may take
+    2 * 2 + 1000 communication steps; the 1005th is refused, with the rows so far."""
+    system = System([Instance("soon", own_fmus["Soon"])], time_events=["soon.y"])
+    with pytest.raises(MasterError, match=r"^the run has taken 1005 communication steps by t = 0\.1005\d* s, more "
+                                          r"than twice max_steps = 2: events cut the steps too often") as caught:
+        Master(system, step=0.1, max_steps=2).simulate(0.0, 0.2)
+    assert caught.value.result.statistics.steps == 1005
 
 
 def test_a_step_below_the_resolution_of_the_times_is_refused_and_one_above_it_is_not():
@@ -104,6 +151,36 @@ def test_a_step_below_the_resolution_of_the_times_is_refused_and_one_above_it_is
     with pytest.raises(ValueError, match=r"step = 1e-16 s is below the resolution of the times 1\.0 to 2\.0 s"):
         master.check_run(1.0, 2.0)
     master.check_run(-1.0, 0.5)
+
+
+def test_what_cannot_be_a_time_event_source_or_an_indicator_is_refused_with_what_can(c_fmus):
+    types = Instance("types", c_fmus["AllTypes"])
+    with pytest.raises(MasterError, match=r"types\.s_out is a String and cannot be a time-event source; allowed: "
+                                          r"Real \(Float64, Float32\)$"):
+        Master(System([types], time_events=["types.s_out"]), step=0.1).simulate(0.0, 0.1)
+    with pytest.raises(MasterError, match=r"types\.s_out is a String and cannot be an event indicator; allowed: "
+                                          r"a scalar of a Real, Integer, Enumeration or Boolean type$"):
+        Master(System([types], indicators=[EventIndicator("types.s_out")]), step=0.1).simulate(0.0, 0.1)
+
+
+def test_a_start_value_of_a_variable_the_fmu_lacks_is_refused_with_close_names(c_fmus):
+    with pytest.raises(StartValueError, match=r"instance 'gain' \(Gain\.fmu\) has no variable 'kk'; close names: k"):
+        Master(System([Instance("gain", c_fmus["Gain"], {"kk": 3.0})]), step=0.1).simulate(0.0, 0.1)
+
+
+@pytest.mark.parametrize("value", [[1.0, 2.0], [1.0, 2.0, 3.0, 4.0], 1.0])
+def test_an_array_start_value_needs_one_value_per_element(c_fmus3, value):
+    with pytest.raises(StartValueError, match=rf"^start value a\.array_in = {re.escape(repr(value))}: a\.array_in is "
+                                              r"an array of 3 Float64; allowed: a list of 3 values$"):
+        Master(System([Instance("a", c_fmus3["AllTypes3"], {"array_in": value})]), step=0.1).simulate(0.0, 0.1)
+
+
+def test_the_warning_about_an_fmu_without_state_access_points_at_the_callers_line(c_fmus):
+    """Where Python shows the warning: the line that called simulate(), not a line of the master."""
+    system = System([Instance("ball", c_fmus["BouncingBallNoRollback"])], indicators=[EventIndicator("ball.bounces")])
+    with pytest.warns(UserWarning, match="cannot get and set their state") as caught:
+        Master(system, step=0.1).simulate(0.0, 0.2)
+    assert [warning.filename for warning in caught] == [__file__]
 
 
 # --- counts ------------------------------------------------------------------------------------------------
@@ -121,6 +198,16 @@ def test_the_statistics_count_every_dostep_and_the_derivative_evaluations(c_fmus
 
 
 # --- time events -------------------------------------------------------------------------------------------
+
+
+def test_of_two_indicators_crossing_in_one_step_the_earlier_is_located_first_and_named(c_fmus):
+    """Both ramps cross their levels in the step from 0.2 to 0.3 s: a.y (listed first) at 0.25, b.y at 0.22.
+    The earlier is located first, under its own name, and then the other."""
+    system = System([Instance("a", c_fmus["Ramp"]), Instance("b", c_fmus["Ramp"])],
+                    indicators=[EventIndicator("a.y", level=0.25), EventIndicator("b.y", level=0.22)])
+    events = Master(system, step=0.1, tolerance=1e-10).simulate(0.0, 0.5).statistics.events
+    assert [(e.indicator, e.direction) for e in events] == [("b.y", 1), ("a.y", 1)]
+    assert [e.time for e in events] == pytest.approx([0.22, 0.25], abs=1e-10)
 
 
 def test_each_time_event_source_fires_once_at_its_own_instant_without_a_direction(c_fmus):
@@ -196,3 +283,52 @@ def test_an_indicator_crossing_again_and_again_at_one_instant_stops_the_run(own_
         Master(system, step=0.1, tolerance=1e-10, max_steps=1000).simulate(0.0, 1.0)
     values = caught.value.result.values
     assert values["flipper.flips"][-1] == 21 and len(values) == 44 and values["time"][-1] < 22e-10
+
+
+def test_an_fmu_refusing_to_restore_its_state_stops_the_run_with_its_message(own_fmus):
+    system = System([Instance("ramp", own_fmus["ForgetfulRamp"])], indicators=[EventIndicator("ramp.y", level=0.25)])
+    with pytest.raises(MasterError, match=r"^instance 'ramp' \(ForgetfulRamp\.fmu\) failed in fmiSetFMUState: .*"
+                                          r"FMU log: .*this FMU cannot set its state"):
+        Master(system, step=0.1).simulate(0.0, 1.0)
+
+
+def test_an_fmu_failing_while_its_crossing_is_located_stops_the_run_with_its_own_message(own_fmus):
+    """y crosses 0.35 in the step from 0.3 to 0.4 s; the first trial of the location, a step to 0.35 s, fails."""
+    system = System([Instance("ramp", own_fmus["FussyRamp"])], indicators=[EventIndicator("ramp.y", level=0.35)])
+    with pytest.raises(MasterError, match=r"^instance 'ramp' \(FussyRamp\.fmu\) failed in doStep\(t=0\.3\d*, h=0\.0"
+                                          r".*no step may end between 0\.33 and 0\.37 s") as caught:
+        Master(system, step=0.1).simulate(0.0, 1.0)
+    assert caught.value.result.values["time"][-1] == pytest.approx(0.3)
+
+
+def test_the_instances_stepped_after_one_that_ends_the_simulation_follow_it_to_where_it_ended(c_fmus):
+    """The stair ends the simulation in its step from 0.9 to 1.0 s, having reached 1.0 s (fmi2Discard,
+    fmi2Terminated, fmi2LastSuccessfulTime 1.0): the ramp, stepped after it, is stepped to 1.0 s too."""
+    system = System([Instance("stair", c_fmus["Stair"]), Instance("ramp", c_fmus["Ramp"])])
+    result = Master(system, step=0.1).simulate(0.0, 3.0)
+    assert result.complete and result.ended_by.startswith("instance 'stair' ended the simulation at t = 1.0")
+    last = result.values[-1]
+    assert (last["time"], last["ramp.y"], last["stair.counter"]) == (pytest.approx(1.0), pytest.approx(1.0), 10)
+
+
+def test_two_fmus_ending_the_simulation_in_the_same_step_end_it_cleanly(c_fmus3):
+    """Two FMI 3.0 counters with the limit 5 both return terminateSimulation from their fifth doStep: the first
+    ends the run at 0.5 s; the second, stepped there after it, ends too, which changes nothing."""
+    system = System([Instance("a", c_fmus3["Counter3"]), Instance("b", c_fmus3["Counter3"])])
+    result = Master(system, step=0.1).simulate(0.0, 3.0)
+    assert result.complete and result.ended_by.startswith("instance 'a' ended the simulation at t = 0.5")
+    last = result.values[-1]
+    assert (last["time"], last["a.count"], last["b.count"]) == (pytest.approx(0.5), 5, 5)
+
+
+def test_a_model_exchange_fmu_ending_the_simulation_at_an_event_of_its_input_ends_it_there(c_fmus3, own_fmus):
+    """The stopper's input is the height of an FMI 3.0 ball that returns early at its bounce: when the height
+    0 is set there, the event it causes ends the simulation, at the bounce, and the result is complete."""
+    system = System([Instance("ball", c_fmus3["BouncingBall3"]), Instance("stopper", own_fmus["Stopper"])],
+                    connections=[Connection("ball.h", "stopper.u")])
+    result = Master(system, step=0.1).simulate(0.0, 1.0)
+    bounce = bounce_times(1.0)[0]
+    assert result.complete and "instance 'stopper' ended the simulation at t = 0.4515" in result.ended_by
+    assert "terminateSimulation from fmi2NewDiscreteStates" in result.ended_by
+    assert result.values["time"][-1] == pytest.approx(bounce, abs=1e-12)
+    assert result.values["stopper.touched"][-1] and result.values["stopper.t_touch"][-1] == pytest.approx(bounce)
