@@ -82,8 +82,12 @@ def _start(var: Var) -> str:
     return f" start={quoteattr(text)}"
 
 
-def model_description(name: str, can_roll_back: bool, variables: list[Var] | None = None) -> str:
-    variables = MODELS[name] if variables is None else variables
+def model_description(name: str, can_roll_back: bool, variables: list[Var] | None = None, like: str | None = None,
+                      experiment: dict[str, float] | None = None) -> str:
+    """``like``: the model whose variables (unless given), interfaces, event indicators and DefaultExperiment
+    (unless ``experiment`` is given) are declared, under the identifier ``name``."""
+    like = like or name
+    variables = MODELS[like] if variables is None else variables
     index = {var.name: position for position, var in enumerate(variables, start=1)}
     scalars = []
     for var in variables:
@@ -105,7 +109,7 @@ def model_description(name: str, can_roll_back: bool, variables: list[Var] | Non
                          f'dependencies="{" ".join(str(index[d]) for d in var.depends_on)}"/>' for var in chosen)
 
     outputs = unknowns([var for var in variables if var.causality == "output"])
-    interfaces = INTERFACES.get(name, ("CoSimulation",))
+    interfaces = INTERFACES.get(like, ("CoSimulation",))
     types = ('  <TypeDefinitions>\n    <SimpleType name="Mode">\n      <Enumeration>\n'
              '        <Item name="off" value="1"/>\n        <Item name="on" value="2"/>\n'
              '      </Enumeration>\n    </SimpleType>\n  </TypeDefinitions>\n')
@@ -114,11 +118,11 @@ def model_description(name: str, can_roll_back: bool, variables: list[Var] | Non
     base = {unit: " ".join(f"{k}={quoteattr(str(v))}" for k, v in UNITS[unit].items()) for unit in used}
     units = "".join(f'    <Unit name="{unit}">\n      <BaseUnit {base[unit]}/>\n    </Unit>\n' for unit in used)
     units = f"  <UnitDefinitions>\n{units}  </UnitDefinitions>\n" if used else ""
-    experiment = EXPERIMENTS.get(name)
+    experiment = EXPERIMENTS.get(like) if experiment is None else experiment
     default = ("  <DefaultExperiment " + " ".join(f'{k}="{v!r}"' for k, v in experiment.items()) + "/>\n"
                if experiment else "")
     state = f'canGetAndSetFMUstate="{flag}" canSerializeFMUstate="{flag}"'
-    indicators = (f' numberOfEventIndicators="{EVENT_INDICATORS.get(name, 0)}"'
+    indicators = (f' numberOfEventIndicators="{EVENT_INDICATORS.get(like, 0)}"'
                   if "ModelExchange" in interfaces else "")
     return (
         '<?xml version="1.0" encoding="UTF-8"?>\n'
@@ -148,11 +152,14 @@ def compiler() -> str | None:
 
 
 def build(name: str, dest: Path, can_roll_back: bool = True, code: str | None = None,
-          variables: list[Var] | None = None) -> Path:
+          variables: list[Var] | None = None, like: str | None = None,
+          experiment: dict[str, float] | None = None) -> Path:
     """Compile ``tests/cfmus/<name>.c`` and package it as ``dest/<name>.fmu`` (or ``<name>NoRollback.fmu``).
 
     ``code`` and ``variables``: a model of the test's own (its C text, which includes ``fmu_frame.c``, and its
-    variables) instead of one of ``MODELS``; the source is written into ``dest``."""
+    variables) instead of one of ``MODELS``; the source is written into ``dest``.  ``like``: declared with the
+    variables (unless given), interfaces, event indicators and DefaultExperiment of that model of ``MODELS``;
+    ``experiment``: another DefaultExperiment (attribute: value)."""
     cc = compiler()
     if cc is None:
         raise RuntimeError("no C compiler (cc or gcc) on PATH: install gcc to build the C test FMUs")
@@ -167,7 +174,7 @@ def build(name: str, dest: Path, can_roll_back: bool = True, code: str | None = 
     subprocess.run([cc, "-shared", "-fPIC", "-O1", "-Wall", "-Werror", f"-I{HEADERS}", f"-I{SOURCES}",
                     f"-DCAN_ROLL_BACK={int(can_roll_back)}", "-o", str(library), str(source), "-lm"],
                    check=True, capture_output=True, text=True)
-    (folder / "modelDescription.xml").write_text(model_description(name, can_roll_back, variables))
+    (folder / "modelDescription.xml").write_text(model_description(name, can_roll_back, variables, like, experiment))
     fmu = dest / f"{folder.name}.fmu"
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as archive:
         archive.write(folder / "modelDescription.xml", "modelDescription.xml")

@@ -77,14 +77,12 @@ static fmi2Status model_step(Model *m, double t, double h) {
     stopper = (SOURCES / "Ticker.c").read_text().replace("        m->v.r[1] = time;\n",
                                                          "        m->v.r[1] = time;\n"
                                                          "        info->terminateSimulation = fmi2True;\n")
-    stopper_dest = dest / "stopper"  # named Ticker, for the Model Exchange interface c_fmus.py gives that name
-    stopper_dest.mkdir()
     soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
     return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
             "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
             "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
             "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
-            "Stopper": build("Ticker", stopper_dest, code=stopper),
+            "Stopper": build("Stopper", dest, code=stopper, like="Ticker"),
             "Flipper": build("Flipper", dest, code=flipper,
                              variables=[Var("y", "Real", "output", 0), Var("flips", "Integer", "output", 0)])}
 
