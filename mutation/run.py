@@ -57,16 +57,18 @@ HANGS = [f"tests/test_hardening.py::{name}" for name in (  # the API's stops, ti
     "test_a_terminate_looping_in_python_is_interrupted_and_the_complete_result_kept",
     "test_a_parameter_read_after_initialization_that_hangs_is_interrupted_and_named")]
 MASTER_FAST = ["tests/cosim/test_master_edges.py", "tests/cosim/test_c_fmus.py", "tests/cosim/test_master_fmi3_me.py",
-               "-k", "not cli and not usage_errors"]  # 10 s: the C FMUs only, in this process
-MASTER = [*MASTER_FAST[:3], "tests/cosim/test_c_fmus3.py", "tests/cosim/test_master_events.py",
+               "tests/cosim/test_model_exchange_edges.py", "-k", "not cli and not usage_errors"]  # the C FMUs only
+MASTER = [*MASTER_FAST[:4], "tests/cosim/test_c_fmus3.py", "tests/cosim/test_master_events.py",
           "tests/test_cosimulation.py", "tests/test_forms.py", "tests/cosim/test_messages.py",
           "tests/cosim/test_experiment.py", "tests/cosim/test_connections.py", "tests/test_reliability.py",
           "tests/cosim/test_pythonfmu_refcount.py", "tests/cosim/test_progress.py",
           *HANGS]
-ME_FAST = ["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_master_edges.py",
-           "-k", "not cli and not usage_errors"]
-ME = [*ME_FAST[:2], "tests/cosim/test_c_fmus3.py", "tests/test_forms.py", "tests/cosim/test_messages.py",
-      "tests/cosim/test_c_fmus.py"]
+ME_FAST = ["tests/cosim/test_model_exchange_edges.py", "tests/cosim/test_master_fmi3_me.py",
+           "tests/cosim/test_master_edges.py", "-k", "not cli and not usage_errors"]
+ME = [*ME_FAST[:3], "tests/test_forms.py", "tests/cosim/test_messages.py", "tests/cosim/test_c_fmus.py"]
+FMI3_FAST = ["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_model_exchange_edges.py",
+             "tests/cosim/test_master_edges.py", "-k", "not cli and not usage_errors"]
+FMI3 = [*FMI3_FAST[:3], "tests/test_forms.py", "tests/cosim/test_messages.py"]
 TESTS = {
     "fmu_src/plant/contact_plant_physics.py": (["tests/test_plant_physics.py"], PLANT),
     "fmu_src/plant/contact_plant_roots.py": (["tests/test_roots.py"], ["tests/test_roots.py", *PLANT]),
@@ -92,8 +94,11 @@ TESTS = {
     "harness/cosim/archive.py": (["tests/cosim/test_archive.py"],
                                  ["tests/cosim/test_archive.py", "tests/test_hardening.py"]),
     "harness/cosim/ssp.py": (["tests/test_ssp.py"], ["tests/test_ssp.py", "tests/test_hardening.py"]),
-    "harness/cosim/fmu_cache.py": (["tests/cosim/test_reuse.py"],
-                                   ["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py"]),
+    "harness/cosim/fmu_cache.py": (["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py", "-k",
+                                    "not 2000_scenarios"],  # 38 s of the 45
+                                   ["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py",
+                                    "tests/cosim/test_archive.py", "tests/cosim/test_master_edges.py",
+                                    "tests/cosim/test_c_fmus.py", "tests/test_cosimulation.py"]),
     "harness/cosim/sweep.py": (["tests/cosim/test_sweep_specs.py"],
                                ["tests/cosim/test_sweep_specs.py", "tests/cosim/test_sweep.py"]),
     "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"], []),
@@ -102,9 +107,7 @@ TESTS = {
     "harness/cosim/watchdog.py": (HANGS, ["tests/test_hardening.py", "tests/cosim/test_progress.py"]),
     "harness/cosim/instances/model_exchange.py": (ME_FAST, ME),
     "harness/cosim/instances/integrators.py": (ME_FAST, ME),
-    "harness/cosim/instances/fmi3_*.py": (["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_c_fmus3.py"],
-                                          ["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_c_fmus3.py",
-                                           "tests/test_forms.py", "tests/cosim/test_messages.py"]),
+    "harness/cosim/instances/fmi3_*.py": (FMI3_FAST, FMI3),
     "harness/cosim/instances/*.py": (MASTER_FAST, MASTER),
     "harness/cosim/*.py": (["tests/cosim/test_master_events.py"],
                            ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py",

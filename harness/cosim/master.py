@@ -786,8 +786,7 @@ class Master(Watchdog):
             what = f"setting {target}" if target is not None else "reading its outputs"
             raise self._failure(failed, f"the exchange ({what})", error) from None
         except SimulationEnded as ended:  # a Model Exchange instance, at an event its inputs caused: a last row
-            recorded = self.rows[-1][0] if self.rows else -math.inf  # there unless there is one at that time
-            raise _Terminated(source.name, source.time, recorded, ended.how) from None
+            raise _Terminated(source.name, source.time, -math.inf, ended.how) from None  # there (a right limit)
         except InstanceError as error:
             raise MasterError(f"instance {source.name!r} ({source.path.name}) failed in the exchange: {error}") \
                 from None

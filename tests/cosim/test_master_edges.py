@@ -18,6 +18,7 @@ from harness.cosim.master import (
     Instance,
     Master,
     MasterError,
+    ParameterBinding,
     StartValueError,
     System,
 )
@@ -330,3 +331,52 @@ def test_a_model_exchange_fmu_ending_the_simulation_at_an_event_of_its_input_end
     assert "terminateSimulation from fmi2NewDiscreteStates" in result.ended_by
     assert result.values["time"][-1] == pytest.approx(bounce, abs=1e-12)
     assert result.values["stopper.touched"][-1] and result.values["stopper.t_touch"][-1] == pytest.approx(bounce)
+
+
+def test_a_model_exchange_fmu_ending_the_simulation_after_another_ones_event_has_that_events_right_limit_last(
+        c_fmus, own_fmus):
+    """The stopper fed by the height of a Model Exchange ball: at the bounce the master records the left limit
+    (the ball falling, the stopper untouched), has the ball handle its event and exchanges; the height 0 then
+    ends the simulation, and the last row is that right limit (the ball rising, the stopper touched)."""
+    system = System([Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE),
+                     Instance("stopper", own_fmus["Stopper"])], connections=[Connection("ball.h", "stopper.u")])
+    result = Master(system, step=0.1).simulate(0.0, 1.0)
+    assert result.complete and "instance 'stopper' ended the simulation at t = 0.4515" in result.ended_by
+    left, right = result.values[-2], result.values[-1]
+    assert left["time"] == right["time"] == pytest.approx(bounce_times(1.0)[0], abs=1e-9)
+    assert (left["ball.v"] < 0, bool(left["stopper.touched"])) == (True, False)
+    assert (right["ball.v"] > 0, bool(right["stopper.touched"])) == (True, True)
+
+
+@pytest.mark.parametrize(("start", "stop"), [(0.0, math.inf), (math.nan, 1.0), (0.0, math.nan), (1.0, 0.5),
+                                             (1.0, 1.0), (-math.inf, 1.0)])
+def test_a_run_whose_times_are_not_finite_or_not_in_order_is_refused(c_fmus, start, stop):
+    with pytest.raises(ValueError, match=rf"^stop time {re.escape(repr(stop))} must be finite and after the start "
+                                         rf"time {re.escape(repr(start))}$"):
+        Master(ramp_system(c_fmus), step=0.1).simulate(start, stop)
+
+
+def test_a_run_goes_from_0_to_1_s_unless_told(c_fmus):
+    result = Master(ramp_system(c_fmus), step=0.25).simulate()
+    assert list(result.values["time"]) == [0.0, 0.25, 0.5, 0.75, 1.0]
+
+
+def test_a_binding_sets_a_parameter_from_another_instances_output_before_the_run(c_fmus):
+    """b (listed first) takes its k from a's y = 3 * 0.5 at initialization: a is initialized first."""
+    system = System([Instance("b", c_fmus["Gain"], {"u": 2.0}), Instance("a", c_fmus["Gain"], {"u": 0.5, "k": 3.0})],
+                    bindings=[ParameterBinding("a.y", "b.k")])
+    result = Master(system, step=0.1).simulate(0.0, 0.2)
+    assert result.parameters == {"a.k": 3.0, "b.k": 1.5}
+    assert list(result.values["b.y"]) == [3.0, 3.0, 3.0]
+
+
+def test_a_master_indicator_on_a_model_exchange_fmus_own_event_costs_one_trial_per_event(c_fmus):
+    """An indicator on the ME ball's own h: each bounce ends the step, the crossing seen there is verified with
+    one trial just before it and is the bounce itself (located by the integrator), not located again."""
+    system = System([Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE)],
+                    indicators=[EventIndicator("ball.h", -1)])
+    result = Master(system, step=0.1).simulate(0.0, 2.0)
+    statistics, bounces = result.statistics, bounce_times(2.0)
+    assert [(e.indicator, e.direction) for e in statistics.events] == [("ball.h", -1)] * len(bounces)
+    assert [e.time for e in statistics.events] == pytest.approx(bounces, abs=1e-8)
+    assert statistics.location_trials == statistics.rollbacks == len(bounces) == 4
