@@ -1,0 +1,382 @@
+"""The master at the edges of what it takes and does, on the small C FMUs: refusals at their boundaries, counts,
+and event paths of mixed systems (found by mutation testing: ``mutation/run.py harness/cosim/master.py``)."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+from c_fmus import MODELS, SOURCES, Var, bounce_times, build
+from c_fmus3 import ball_state
+
+from harness.cosim.master import (
+    MODEL_EXCHANGE,
+    Connection,
+    EventIndicator,
+    Instance,
+    Master,
+    MasterError,
+    ParameterBinding,
+    StartValueError,
+    System,
+)
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def own_fmus(tmp_path_factory, c_fmus):
+    """C FMUs of these tests' own, on tests/cfmus/fmu_frame.c:
+
+    * ``LyingRamp`` — the ramp declaring canGetAndSetFMUstate but refusing fmi2GetFMUstate (with a log message);
+    * ``ForgetfulRamp`` — the ramp whose fmi2SetFMUstate fails (with a log message);
+    * ``FussyRamp`` — the ramp failing any doStep that would end between 0.33 and 0.37 s (with a log message);
+    * ``Stopper`` — the ticker (Model Exchange only) ending the simulation at the first fall of its input u
+      through 0 (fmi2NewDiscreteStates' terminateSimulation);
+    * ``Soon`` — the ramp announcing a time event 1e-4 s ahead, always (y = time + 1e-4);
+    * ``Flipper`` — ``y`` changes sign at every doStep of positive size, ``flips`` counts them: an indicator on
+      ``y`` crosses however short the step (chattering)."""
+    dest = tmp_path_factory.mktemp("own-c-fmus")
+    ramp = (SOURCES / "Ramp.c").read_text().replace("#define CAN_ROLL_BACK 1",
+                                                    "#undef CAN_ROLL_BACK\n#define CAN_ROLL_BACK 0")
+    flipper = """/* y = +1 or -1, changing sign at every doStep of positive size; Integer flips counts them. */
+#define N_REAL 1
+#define N_INTEGER 1
+#define N_BOOLEAN 0
+#define N_STRING 0
+#define CAN_ROLL_BACK 1
+#include "fmu_frame.c"
+
+static void model_start(Model *m) { m->v.r[0] = -1.0; }
+
+static void model_outputs(Model *m) { (void)m; }
+
+static fmi2Status model_step(Model *m, double t, double h) {
+    (void)t;
+    if (h > 0.0) {
+        m->v.r[0] = -m->v.r[0];
+        m->v.i[0] += 1;
+    }
+    return fmi2OK;
+}
+"""
+    frame = (SOURCES / "fmu_frame.c").read_text()
+    forgetful = (SOURCES / "Ramp.c").read_text().replace('#include "fmu_frame.c"', frame.replace(
+        "    if (!CAN_ROLL_BACK || state == NULL) return fmi2Error;",
+        '    log_message(m, fmi2Error, "logStatusError", "this FMU cannot set its state");\n    return fmi2Error;'))
+    fussy = (SOURCES / "Ramp.c").read_text().replace(
+        "static fmi2Status model_step(Model *m, double t, double h) { (void)m; (void)t; (void)h; return fmi2OK; }",
+        """static fmi2Status model_step(Model *m, double t, double h) {
+    if (t + h > 0.33 && t + h < 0.37) {
+        log_message(m, fmi2Error, "logStatusError", "no step may end between 0.33 and 0.37 s");
+        return fmi2Error;
+    }
+    return fmi2OK;
+}""")
+    stopper = (SOURCES / "Ticker.c").read_text().replace("        m->v.r[1] = time;\n",
+                                                         "        m->v.r[1] = time;\n"
+                                                         "        info->terminateSimulation = fmi2True;\n")
+    soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
+    return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
+            "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
+            "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
+            "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
+            "Stopper": build("Stopper", dest, code=stopper, like="Ticker"),
+            "Flipper": build("Flipper", dest, code=flipper,
+                             variables=[Var("y", "Real", "output", 0), Var("flips", "Integer", "output", 0)])}
+
+
+def ramp_system(c_fmus, **options) -> System:
+    return System([Instance("ramp", c_fmus["Ramp"])], **options)
+
+
+# --- what the master refuses, at the boundary ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("step", [0.0, -0.1, math.inf, math.nan])
+def test_a_step_that_is_not_a_finite_positive_number_is_refused_naming_it(step):
+    with pytest.raises(ValueError, match=rf"^step = {re.escape(repr(step))}; allowed: a finite communication step"):
+        Master(System([]), step=step)
+
+
+def test_a_tolerance_not_below_the_step_is_refused_unless_the_steps_are_fixed(c_fmus):
+    with pytest.raises(ValueError, match=r"^tolerance = 0\.1 s is not smaller than the step = 0\.1 s"):
+        Master(ramp_system(c_fmus), step=0.1, tolerance=0.1)
+    result = Master(ramp_system(c_fmus), step=0.1, tolerance=0.1, fixed_step=True).simulate(0.0, 0.3)
+    assert list(result.values["ramp.y"]) == pytest.approx([0.0, 0.1, 0.2, 0.3], abs=1e-15)
+
+
+@pytest.mark.parametrize("timeout", [0.0, -1.0, math.inf, math.nan])
+def test_a_timeout_that_is_not_a_finite_positive_number_is_refused(c_fmus, timeout):
+    with pytest.raises(ValueError, match=rf"^timeout = {re.escape(repr(timeout))}; allowed: a finite number"):
+        Master(ramp_system(c_fmus), step=0.1, timeout=timeout)
+
+
+def test_a_run_within_its_timeout_ends_normally(c_fmus):
+    result = Master(ramp_system(c_fmus), step=0.1, timeout=60.0).simulate(0.0, 0.5)
+    assert result.complete and len(result.values) == 6
+
+
+def test_a_run_of_exactly_max_steps_runs_and_one_step_more_is_refused(c_fmus):
+    result = Master(ramp_system(c_fmus), step=0.1, max_steps=10).simulate(0.0, 1.0)
+    assert result.complete and result.statistics.steps == 10 and len(result.values) == 11
+    with pytest.raises(ValueError, match="takes 11 communication steps, above the limit of 10"):
+        Master(ramp_system(c_fmus), step=0.1, max_steps=10).simulate(0.0, 1.1)
+    assert Master(ramp_system(c_fmus), step=0.1, max_steps=1).simulate(0.0, 0.1).statistics.steps == 1
+
+
+@pytest.mark.parametrize("max_steps", [0, -1, 2.0, True])
+def test_max_steps_must_be_a_whole_number_of_at_least_one(max_steps):
+    with pytest.raises(ValueError, match=rf"^max_steps = {max_steps!r}; allowed: an integer >= 1$"):
+        Master(System([]), step=0.1, max_steps=max_steps)
+
+
+def test_steps_cut_by_events_stop_the_run_at_twice_max_steps_and_1000(own_fmus):
+    """A time-event source that is always 1e-4 s ahead cuts every step: a run of 2 grid steps may take
+    2 * 2 + 1000 communication steps; the 1005th is refused, with the rows so far."""
+    system = System([Instance("soon", own_fmus["Soon"])], time_events=["soon.y"])
+    with pytest.raises(MasterError, match=r"^the run has taken 1005 communication steps by t = 0\.1005\d* s, more "
+                                          r"than twice max_steps = 2: events cut the steps too often") as caught:
+        Master(system, step=0.1, max_steps=2).simulate(0.0, 0.2)
+    assert caught.value.result.statistics.steps == 1005
+
+
+def test_a_step_below_the_resolution_of_the_times_is_refused_and_one_above_it_is_not():
+    """1e-16 s added to 1.0 or 2.0 changes nothing (their spacing is 2.2e-16 and 4.4e-16): refused.  From -1.0
+    the grid goes up towards 0, where the spacing is 1.1e-16: -1.0 + 1e-16 is another time, so is 0.5 + 1e-16."""
+    master = Master(System([]), step=1e-16, tolerance=1e-17, max_steps=10**17)
+    with pytest.raises(ValueError, match=r"step = 1e-16 s is below the resolution of the times 1\.0 to 2\.0 s"):
+        master.check_run(1.0, 2.0)
+    master.check_run(-1.0, 0.5)
+
+
+def test_what_cannot_be_a_time_event_source_or_an_indicator_is_refused_with_what_can(c_fmus):
+    types = Instance("types", c_fmus["AllTypes"])
+    with pytest.raises(MasterError, match=r"types\.s_out is a String and cannot be a time-event source; allowed: "
+                                          r"Real \(Float64, Float32\)$"):
+        Master(System([types], time_events=["types.s_out"]), step=0.1).simulate(0.0, 0.1)
+    with pytest.raises(MasterError, match=r"types\.s_out is a String and cannot be an event indicator; allowed: "
+                                          r"a scalar of a Real, Integer, Enumeration or Boolean type$"):
+        Master(System([types], indicators=[EventIndicator("types.s_out")]), step=0.1).simulate(0.0, 0.1)
+
+
+def test_a_start_value_of_a_variable_the_fmu_lacks_is_refused_with_close_names(c_fmus):
+    with pytest.raises(StartValueError, match=r"instance 'gain' \(Gain\.fmu\) has no variable 'kk'; close names: k"):
+        Master(System([Instance("gain", c_fmus["Gain"], {"kk": 3.0})]), step=0.1).simulate(0.0, 0.1)
+
+
+@pytest.mark.parametrize("value", [[1.0, 2.0], [1.0, 2.0, 3.0, 4.0], 1.0])
+def test_an_array_start_value_needs_one_value_per_element(c_fmus3, value):
+    with pytest.raises(StartValueError, match=rf"^start value a\.array_in = {re.escape(repr(value))}: a\.array_in is "
+                                              r"an array of 3 Float64; allowed: a list of 3 values$"):
+        Master(System([Instance("a", c_fmus3["AllTypes3"], {"array_in": value})]), step=0.1).simulate(0.0, 0.1)
+
+
+def test_the_warning_about_an_fmu_without_state_access_points_at_the_callers_line(c_fmus):
+    """Where Python shows the warning: the line that called simulate(), not a line of the master."""
+    system = System([Instance("ball", c_fmus["BouncingBallNoRollback"])], indicators=[EventIndicator("ball.bounces")])
+    with pytest.warns(UserWarning, match="cannot get and set their state") as caught:
+        Master(system, step=0.1).simulate(0.0, 0.2)
+    assert [warning.filename for warning in caught] == [__file__]
+
+
+# --- counts ------------------------------------------------------------------------------------------------
+
+
+def test_the_statistics_count_every_dostep_and_the_derivative_evaluations(c_fmus):
+    """A ramp beside a Model Exchange ball: the ball's bounce ends every instance's step, so each is stepped
+    once per communication step, 10 on the grid and one more at the bounce."""
+    system = System([Instance("ramp", c_fmus["Ramp"]),
+                     Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE)])
+    statistics = Master(system, step=0.1).simulate(0.0, 1.0).statistics
+    assert statistics.steps == 11
+    assert statistics.do_step_calls == {"ramp": 11, "ball": 11}
+    assert statistics.derivative_calls["ball"] > 0 and "ramp" not in statistics.derivative_calls
+
+
+# --- time events -------------------------------------------------------------------------------------------
+
+
+def test_of_two_indicators_crossing_in_one_step_the_earlier_is_located_first_and_named(c_fmus):
+    """Both ramps cross their levels in the step from 0.2 to 0.3 s: a.y (listed first) at 0.25, b.y at 0.22.
+    The earlier is located first, under its own name, and then the other."""
+    system = System([Instance("a", c_fmus["Ramp"]), Instance("b", c_fmus["Ramp"])],
+                    indicators=[EventIndicator("a.y", level=0.25), EventIndicator("b.y", level=0.22)])
+    events = Master(system, step=0.1, tolerance=1e-10).simulate(0.0, 0.5).statistics.events
+    assert [(e.indicator, e.direction) for e in events] == [("b.y", 1), ("a.y", 1)]
+    assert [e.time for e in events] == pytest.approx([0.22, 0.25], abs=1e-10)
+
+
+def test_each_time_event_source_fires_once_at_its_own_instant_without_a_direction(c_fmus):
+    """Two gains holding the instants 0.25 and 0.45 s (k u) as time-event sources: each fires once, at its own
+    instant, as a time event (direction 0)."""
+    system = System([Instance("early", c_fmus["Gain"], {"u": 0.125}), Instance("late", c_fmus["Gain"], {"u": 0.225})],
+                    time_events=["early.y", "late.y"])
+    events = Master(system, step=0.1).simulate(0.0, 1.0).statistics.events
+    assert [(e.indicator, e.direction, e.kind) for e in events] == [("early.y", 0, "time"), ("late.y", 0, "time")]
+    assert [e.time for e in events] == pytest.approx([0.25, 0.45], abs=1e-15)
+
+
+def test_the_time_events_of_a_model_exchange_fmu_have_no_direction(c_fmus):
+    events = Master(System([Instance("ticker", c_fmus["Ticker"])]), step=0.1).simulate(0.0, 0.6).statistics.events
+    assert [(e.indicator, e.direction, e.kind) for e in events] == [("ticker.nextEventTime", 0, "time")] * 2
+    assert [e.time for e in events] == pytest.approx([0.25, 0.5], abs=1e-15)
+
+
+# --- instances that stop at events of their own ------------------------------------------------------------
+
+
+def test_two_balls_returning_early_at_different_bounces_in_one_step_are_both_exact(c_fmus3):
+    """Two FMI 3.0 balls dropped from 1.0 and 0.8 m return early at their bounces (0.4515 and 0.4039 s), both in
+    the first step of 0.5 s: the first stepped must be set back to the second's earlier bounce, and each bounce
+    is a communication point with both balls at their closed-form states there."""
+    system = System([Instance("high", c_fmus3["BouncingBall3"]), Instance("low", c_fmus3["BouncingBall3"], {"h": 0.8})])
+    result = Master(system, step=0.5).simulate(0.0, 1.0)
+    times = result.values["time"]
+    for bounce in (math.sqrt(1.6 / G), math.sqrt(2.0 / G)):
+        row = np.flatnonzero(np.abs(times - bounce) <= 1e-12)[-1]
+        assert result.values["high.h"][row] == pytest.approx(ball_state(times[row])[0], abs=1e-12)
+        assert result.values["low.h"][row] == pytest.approx(ball_state(times[row], h0=0.8)[0], abs=1e-12)
+
+
+def test_an_instance_that_stopped_early_after_one_without_state_access_stepped_past_is_named(c_fmus3):
+    """The ball without state access (NoState3, bouncing at 0.4515 s) is stepped first, and returns early there;
+    the ball from 0.8 m then returns early at its own bounce, 0.4039 s, which the first has passed already."""
+    system = System([Instance("blind", c_fmus3["NoState3"]), Instance("low", c_fmus3["BouncingBall3"], {"h": 0.8})])
+    with pytest.raises(MasterError, match=r"instance 'low' stopped at an event of its own at t = 0\.4038\d+ s, but "
+                                          r"blind stepped past it already and cannot go back"):
+        Master(system, step=0.5).simulate(0.0, 1.0)
+
+
+def test_an_indicator_on_a_local_of_a_model_exchange_instance_is_read_at_its_event(c_fmus):
+    """der_h (a local, = v) of the ME ball falls through -4.2 m/s at 4.2 / g s, inside the step that ends at the
+    bounce (where v = -4.43 m/s): located there, before the bounce (whose jump of der_h back through -4.2 is part
+    of the bounce, one event)."""
+    system = System([Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE)],
+                    indicators=[EventIndicator("ball.der_h", level=-4.2)])
+    events = Master(system, step=0.1, tolerance=1e-10).simulate(0.0, 1.0).statistics.events
+    assert [(e.indicator, e.direction) for e in events] == [("ball.der_h", -1), ("ball.event_indicator[0]", -1)]
+    assert [e.time for e in events] == pytest.approx([4.2 / G, bounce_times(1.0)[0]], abs=1e-9)
+
+
+# --- failures ----------------------------------------------------------------------------------------------
+
+
+def test_an_fmu_refusing_to_save_its_state_stops_the_run_with_its_message(own_fmus):
+    system = System([Instance("ramp", own_fmus["LyingRamp"])], indicators=[EventIndicator("ramp.y", level=0.25)])
+    with pytest.raises(MasterError, match=r"instance 'ramp' \(LyingRamp\.fmu\) failed in fmiGetFMUState: .*FMU log: "
+                                          r".*this FMU cannot get its state") as caught:
+        Master(system, step=0.1).simulate(0.0, 1.0)
+    assert caught.value.result is not None and not caught.value.result.complete
+
+
+def test_an_indicator_crossing_again_and_again_at_one_instant_stops_the_run(own_fmus):
+    """The flipper's y crosses 0 in every step however short: each crossing is located within the tolerance
+    after the one before (0.4 of it here, so that they drift apart), and the 22nd in a row ends the run at once
+    (before: it went on, a few 1e-11 s per step, until the step limit), with the rows up to the 21st flip."""
+    system = System([Instance("flipper", own_fmus["Flipper"])], indicators=[EventIndicator("flipper.y")])
+    with pytest.raises(MasterError, match=r"^indicator flipper\.y crosses again and again at t = .*\(chattering\)") \
+            as caught:
+        Master(system, step=0.1, tolerance=1e-10, max_steps=1000).simulate(0.0, 1.0)
+    values = caught.value.result.values
+    assert values["flipper.flips"][-1] == 21 and len(values) == 44 and values["time"][-1] < 22e-10
+
+
+def test_an_fmu_refusing_to_restore_its_state_stops_the_run_with_its_message(own_fmus):
+    system = System([Instance("ramp", own_fmus["ForgetfulRamp"])], indicators=[EventIndicator("ramp.y", level=0.25)])
+    with pytest.raises(MasterError, match=r"^instance 'ramp' \(ForgetfulRamp\.fmu\) failed in fmiSetFMUState: .*"
+                                          r"FMU log: .*this FMU cannot set its state"):
+        Master(system, step=0.1).simulate(0.0, 1.0)
+
+
+def test_an_fmu_failing_while_its_crossing_is_located_stops_the_run_with_its_own_message(own_fmus):
+    """y crosses 0.35 in the step from 0.3 to 0.4 s; the first trial of the location, a step to 0.35 s, fails."""
+    system = System([Instance("ramp", own_fmus["FussyRamp"])], indicators=[EventIndicator("ramp.y", level=0.35)])
+    with pytest.raises(MasterError, match=r"^instance 'ramp' \(FussyRamp\.fmu\) failed in doStep\(t=0\.3\d*, h=0\.0"
+                                          r".*no step may end between 0\.33 and 0\.37 s") as caught:
+        Master(system, step=0.1).simulate(0.0, 1.0)
+    assert caught.value.result.values["time"][-1] == pytest.approx(0.3)
+
+
+def test_the_instances_stepped_after_one_that_ends_the_simulation_follow_it_to_where_it_ended(c_fmus):
+    """The stair ends the simulation in its step from 0.9 to 1.0 s, having reached 1.0 s (fmi2Discard,
+    fmi2Terminated, fmi2LastSuccessfulTime 1.0): the ramp, stepped after it, is stepped to 1.0 s too."""
+    system = System([Instance("stair", c_fmus["Stair"]), Instance("ramp", c_fmus["Ramp"])])
+    result = Master(system, step=0.1).simulate(0.0, 3.0)
+    assert result.complete and result.ended_by.startswith("instance 'stair' ended the simulation at t = 1.0")
+    last = result.values[-1]
+    assert (last["time"], last["ramp.y"], last["stair.counter"]) == (pytest.approx(1.0), pytest.approx(1.0), 10)
+
+
+def test_two_fmus_ending_the_simulation_in_the_same_step_end_it_cleanly(c_fmus3):
+    """Two FMI 3.0 counters with the limit 5 both return terminateSimulation from their fifth doStep: the first
+    ends the run at 0.5 s; the second, stepped there after it, ends too, which changes nothing."""
+    system = System([Instance("a", c_fmus3["Counter3"]), Instance("b", c_fmus3["Counter3"])])
+    result = Master(system, step=0.1).simulate(0.0, 3.0)
+    assert result.complete and result.ended_by.startswith("instance 'a' ended the simulation at t = 0.5")
+    last = result.values[-1]
+    assert (last["time"], last["a.count"], last["b.count"]) == (pytest.approx(0.5), 5, 5)
+
+
+def test_a_model_exchange_fmu_ending_the_simulation_at_an_event_of_its_input_ends_it_there(c_fmus3, own_fmus):
+    """The stopper's input is the height of an FMI 3.0 ball that returns early at its bounce: when the height
+    0 is set there, the event it causes ends the simulation, at the bounce, and the result is complete."""
+    system = System([Instance("ball", c_fmus3["BouncingBall3"]), Instance("stopper", own_fmus["Stopper"])],
+                    connections=[Connection("ball.h", "stopper.u")])
+    result = Master(system, step=0.1).simulate(0.0, 1.0)
+    bounce = bounce_times(1.0)[0]
+    assert result.complete and "instance 'stopper' ended the simulation at t = 0.4515" in result.ended_by
+    assert "terminateSimulation from fmi2NewDiscreteStates" in result.ended_by
+    assert result.values["time"][-1] == pytest.approx(bounce, abs=1e-12)
+    assert result.values["stopper.touched"][-1] and result.values["stopper.t_touch"][-1] == pytest.approx(bounce)
+
+
+def test_a_model_exchange_fmu_ending_the_simulation_after_another_ones_event_has_that_events_right_limit_last(
+        c_fmus, own_fmus):
+    """The stopper fed by the height of a Model Exchange ball: at the bounce the master records the left limit
+    (the ball falling, the stopper untouched), has the ball handle its event and exchanges; the height 0 then
+    ends the simulation, and the last row is that right limit (the ball rising, the stopper touched)."""
+    system = System([Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE),
+                     Instance("stopper", own_fmus["Stopper"])], connections=[Connection("ball.h", "stopper.u")])
+    result = Master(system, step=0.1).simulate(0.0, 1.0)
+    assert result.complete and "instance 'stopper' ended the simulation at t = 0.4515" in result.ended_by
+    left, right = result.values[-2], result.values[-1]
+    assert left["time"] == right["time"] == pytest.approx(bounce_times(1.0)[0], abs=1e-9)
+    assert (left["ball.v"] < 0, bool(left["stopper.touched"])) == (True, False)
+    assert (right["ball.v"] > 0, bool(right["stopper.touched"])) == (True, True)
+
+
+@pytest.mark.parametrize(("start", "stop"), [(0.0, math.inf), (math.nan, 1.0), (0.0, math.nan), (1.0, 0.5),
+                                             (1.0, 1.0), (-math.inf, 1.0)])
+def test_a_run_whose_times_are_not_finite_or_not_in_order_is_refused(c_fmus, start, stop):
+    with pytest.raises(ValueError, match=rf"^stop time {re.escape(repr(stop))} must be finite and after the start "
+                                         rf"time {re.escape(repr(start))}$"):
+        Master(ramp_system(c_fmus), step=0.1).simulate(start, stop)
+
+
+def test_a_run_goes_from_0_to_1_s_unless_told(c_fmus):
+    result = Master(ramp_system(c_fmus), step=0.25).simulate()
+    assert list(result.values["time"]) == [0.0, 0.25, 0.5, 0.75, 1.0]
+
+
+def test_a_binding_sets_a_parameter_from_another_instances_output_before_the_run(c_fmus):
+    """b (listed first) takes its k from a's y = 3 * 0.5 at initialization: a is initialized first."""
+    system = System([Instance("b", c_fmus["Gain"], {"u": 2.0}), Instance("a", c_fmus["Gain"], {"u": 0.5, "k": 3.0})],
+                    bindings=[ParameterBinding("a.y", "b.k")])
+    result = Master(system, step=0.1).simulate(0.0, 0.2)
+    assert result.parameters == {"a.k": 3.0, "b.k": 1.5}
+    assert list(result.values["b.y"]) == [3.0, 3.0, 3.0]
+
+
+def test_a_master_indicator_on_a_model_exchange_fmus_own_event_costs_one_trial_per_event(c_fmus):
+    """An indicator on the ME ball's own h: each bounce ends the step, the crossing seen there is verified with
+    one trial just before it and is the bounce itself (located by the integrator), not located again."""
+    system = System([Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE)],
+                    indicators=[EventIndicator("ball.h", -1)])
+    result = Master(system, step=0.1).simulate(0.0, 2.0)
+    statistics, bounces = result.statistics, bounce_times(2.0)
+    assert [(e.indicator, e.direction) for e in statistics.events] == [("ball.h", -1)] * len(bounces)
+    assert [e.time for e in statistics.events] == pytest.approx(bounces, abs=1e-8)
+    assert statistics.location_trials == statistics.rollbacks == len(bounces) == 4
