@@ -1,22 +1,16 @@
 """The FMUs' shipped code needs only the standard library and pythonfmu; the two copies of each module that
-both FMUs ship (under names unique to each) stay identical; our Brent's method finds scipy's roots."""
+both FMUs ship (under names unique to each) stay identical (Brent's method itself: tests/test_roots.py)."""
 
 from __future__ import annotations
 
 import ast
 import json
 import math
-import random
 import subprocess
 import sys
 import zipfile
 
 import pytest
-from scipy.optimize import brentq
-
-from harness.fmu_sources import model_module
-
-roots = model_module("contact_plant_roots")
 
 SHARED_PAIRS = [("plant/contact_plant_roots.py", "controller/bangbang_roots.py"),
                 ("plant/contact_plant_pythonfmu.py", "controller/bangbang_pythonfmu.py"),
@@ -108,31 +102,3 @@ def test_the_copies_each_fmu_ships_are_the_same_code(pair):
 
     plant, controller = (FMU_SRC / path for path in pair)
     assert _code(plant) == _code(controller), f"{plant.name} and {controller.name} differ"
-
-
-def test_brent_root_finds_the_roots_scipy_finds():
-    rng = random.Random(7)
-    compared = 0
-    while compared < 2000:
-        decay, frequency, phase, offset = (rng.uniform(*bounds) for bounds in ((0, 3), (0.1, 20), (-1, 1), (-0.3, 0.3)))
-
-        def f(t, decay=decay, frequency=frequency, phase=phase, offset=offset):
-            return math.exp(-decay * t) * math.cos(frequency * t + phase) + offset
-
-        a, b = rng.uniform(0, 1), rng.uniform(1, 3)
-        if f(a) * f(b) >= 0:
-            continue
-        for xtol, rtol in ((1e-14, roots.MINIMUM_RELATIVE_TOLERANCE), (1e-300, 1e-14)):
-            assert roots.brent_root(f, a, b, xtol, rtol) == brentq(f, a, b, xtol=xtol, rtol=rtol), (a, b)
-        compared += 1
-
-
-def test_brent_root_rejects_what_it_cannot_solve():
-    with pytest.raises(ValueError, match=r"f\(a\) = 1.0 and f\(b\) = 4.0 must differ in sign"):
-        roots.brent_root(lambda x: x * x, 1.0, 2.0, 1e-14)
-    with pytest.raises(ValueError, match="NaN at x = 2.0"):
-        roots.brent_root(lambda x: -1.0 if x < 1.5 else math.nan, 1.0, 2.0, 1e-14)
-    with pytest.raises(ValueError, match="rtol = 1e-17 must be >="):
-        roots.brent_root(lambda x: x, -1.0, 1.0, 1e-14, rtol=1e-17)
-    with pytest.raises(RuntimeError, match="no convergence in 3 iterations"):
-        roots.brent_root(lambda x: math.copysign(1.0, x - 0.3), 0.0, 1.0, 1e-300, max_iterations=3)

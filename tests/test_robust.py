@@ -23,6 +23,7 @@ import pytest
 from fmu_runner import SlaveRunner
 from scipy.linalg import expm
 
+from harness import reference
 from harness.design import design
 from harness.fmu_sources import model_module
 
@@ -40,10 +41,12 @@ STOP = 5.0
 # --- independent references ----------------------------------------------------------------------------
 
 
-def plant_run(d, model, e_m, e_k, e_c, delays, stop=STOP):
-    """(impacts, Fc at ``stop``, smallest Fc since the last onset) of the true plant on its own physics."""
+def plant_run(d, model, e_m, e_k, e_c, delays, stop=STOP, force_tolerance=1e-6):
+    """(impacts, Fc at ``stop``, smallest Fc since the last onset) of the true plant on its own physics.  With a
+    huge ``force_tolerance`` the plant never lets go: the smallest force is then that of the bumper held on the
+    wall (negative where a real plant would lift off), which the design's margin and reasons report."""
     params = physics.PlantParameters(m=model["m"] * (1 + e_m), k=model["k"] * (1 + e_k), c=model["c"] * (1 + e_c),
-                                     delta=DELTA, force_tolerance=1e-6)
+                                     delta=DELTA, force_tolerance=force_tolerance)
     start = physics.initial_state(0.0, 0.0, d.v_approach, 0.0, params)
     _, probe = physics.advance(start, 0.0, 2 * DELTA / d.v_approach, params)
     t_contact = probe[0].time
@@ -241,6 +244,177 @@ def test_three_steps_keeps_one_impact_across_ten_percent():
     assert d.margin > 1.0
 
 
+# --- what a user can check by hand: the fastest, its worst case, its margin, its reasons --------------------
+
+HELD = 1e9  # a force tolerance no dip reaches: the plant holds the bumper on the wall (see plant_run)
+
+
+def at_speed(d, model, v_a, uncertainty):
+    """The schedule the design's family gives for ``v_a``, as a design to run on the plant."""
+    times = robust.family_schedule(d.strategy, v_a, **model)
+    return robust.RobustDesign(d.strategy, v_a, times, d.levels, True, None, math.nan, None, uncertainty)
+
+
+def held_minimum(d, model, scenario):
+    """The smallest contact force of ``d`` in ``scenario`` with the bumper held on the wall (plant physics)."""
+    return plant_run(d, model, scenario.e_m, scenario.e_k, scenario.e_c, scenario.delays, stop=1.5,
+                     force_tolerance=HELD)[2]
+
+
+def in_the_box(scenario, uncertainty):
+    return (abs(scenario.e_m) <= uncertainty.m and abs(scenario.e_k) <= uncertainty.k
+            and abs(scenario.e_c) <= uncertainty.c and all(0.0 <= d <= uncertainty.max_delay for d in scenario.delays))
+
+
+@pytest.mark.parametrize("bound", ["m", "k", "c", "max_delay"])
+def test_each_bound_alone_slows_the_four_steps_down_to_a_graze(bound):
+    """The paper's 4 steps grazes (Fc touches 0): any one bound alone makes it lift off, and the robust design
+    is slower; its worst case varies that bound only; 1e-9 faster dips below zero there (the fastest)."""
+    uncertainty = robust.Uncertainty(**{bound: 0.003 if bound == "max_delay" else 0.05})
+    d = robust.robust_design(4, **PAPER, uncertainty=uncertainty)
+    assert d.feasible, d.reason
+    assert 3.2 < d.v_approach < 0.995 * design(4, **PAPER).v_approach
+    assert 0.0 <= d.margin < 1e-8
+    w = d.worst
+    assert in_the_box(w, uncertainty) and w != robust.Scenario(0.0, 0.0, 0.0, (0.0,) * 4)
+    assert [e for e, name in zip((w.e_m, w.e_k, w.e_c), "mkc") if name != bound] == [0.0] * (2 + (bound == "max_delay"))
+    if bound != "max_delay":
+        assert w.delays == (0.0,) * 4
+    assert held_minimum(d, PAPER, w) == pytest.approx(d.margin, abs=1e-12)
+    assert held_minimum(at_speed(d, PAPER, d.v_approach * (1 + 1e-9), uncertainty), PAPER, w) < -1e-9
+    for e_m, e_k, e_c, delays in scenarios(uncertainty, 4, interior=20):
+        impacts, _, lowest = plant_run(d, PAPER, e_m, e_k, e_c, delays, stop=1.5)
+        assert impacts == 1 and lowest >= d.margin - 1e-9, (e_m, e_k, e_c, delays)
+
+
+def test_the_target_four_steps_is_the_fastest_to_one_part_in_a_billion(target_designs):
+    d = target_designs[4]
+    assert held_minimum(d, PAPER, d.worst) == pytest.approx(d.margin, abs=1e-12)
+    assert 0.0 <= d.margin < 1e-8
+    assert held_minimum(at_speed(d, PAPER, d.v_approach * (1 + 1e-9), TARGET), PAPER, d.worst) < -1e-9
+
+
+MARGIN_CASES = {  # model, bounds, strategy
+    "paper-1": (PAPER, TARGET, 1), "paper-2": (PAPER, TARGET, 2), "paper-3": (PAPER, TARGET, 3),
+    "other-2": (OTHER, TARGET, 2), "other-3": (OTHER, TARGET, 3),
+    "paper-2-delays": (PAPER, robust.Uncertainty(max_delay=0.02), 2),
+    "paper-3-mass": (PAPER, robust.Uncertainty(m=0.2), 3),
+    "paper-2-lifts-off": (PAPER, robust.Uncertainty(0.3, 0.3, 0.3, 0.01), 2),
+}
+
+
+@pytest.mark.parametrize("case", MARGIN_CASES)
+def test_the_margin_is_the_smallest_held_force_over_every_vertex(case):
+    """The margin and the worst case reported are the smallest contact force over every vertex of the box and
+    of the delay cube (brute force on the plant's physics, bumper held on the wall) and where it is reached."""
+    model, uncertainty, strategy = MARGIN_CASES[case]
+    d = robust.robust_design(strategy, **model, uncertainty=uncertainty)
+    forces = {}
+    for e_m, e_k, e_c, delays in scenarios(uncertainty, changes_of(d), interior=0):
+        scenario = robust.Scenario(e_m, e_k, e_c, delays)
+        forces[scenario] = held_minimum(d, model, scenario)
+    lowest = min(forces.values())
+    assert d.margin == pytest.approx(lowest, abs=1e-9)
+    assert in_the_box(d.worst, uncertainty)
+    assert held_minimum(d, model, d.worst) == pytest.approx(lowest, abs=1e-9)
+
+
+def test_a_schedule_that_lifts_off_names_the_plant_and_the_delays():
+    """The paper's 2 steps with +-30 % and 10 ms: refused, naming the plant (0.7 m, 1.3 k, 1.3 c) and the delays
+    (the push 10 ms late) where the force goes lowest; that plant bounces there on its own physics."""
+    uncertainty = robust.Uncertainty(0.3, 0.3, 0.3, 0.01)
+    d = robust.robust_design(2, **PAPER, uncertainty=uncertainty)
+    paper = design(2, **PAPER)
+    assert not d.feasible and (d.v_approach, d.switch_times) == (paper.v_approach, paper.switch_times)
+    assert d.worst == robust.Scenario(-0.3, 0.3, 0.3, (0.0, 0.01))
+    assert d.reason == (f"at v_a = 1.18818 m/s the 2-step schedule lifts off (Fc down to {d.margin:.6g} N) for the "
+                        "plant m, k, c x (0.7, 1.3, 1.3) with the force changes late by (0, 0.01) s")
+    assert d.margin == pytest.approx(held_minimum(d, PAPER, d.worst), abs=1e-9) and d.margin < -0.5
+    assert plant_run(d, PAPER, -0.3, 0.3, 0.3, (0.0, 0.01))[0] >= 2
+
+
+@pytest.mark.parametrize(("strategy", "slowest"), [(3, 2), (4, 3)])
+def test_a_family_whose_slowest_schedule_lifts_off_is_refused(strategy, slowest):
+    """With +-30 % and 10 ms even the slowest schedule of the 3-step family (the paper's 2-step v_a) and of
+    the 4-step one (the paper's 3-step v_a) lifts off: no design, the reason names that speed and the plant."""
+    uncertainty = robust.Uncertainty(0.3, 0.3, 0.3, 0.01)
+    d = robust.robust_design(strategy, **PAPER, uncertainty=uncertainty)
+    v_slowest = design(slowest, **PAPER).v_approach
+    assert not d.feasible and math.isnan(d.v_approach) and d.switch_times == ()
+    w = d.worst
+    assert d.reason == (f"even the slowest schedule of the family (v_a = {v_slowest:.6g} m/s) loses contact: at v_a "
+                        f"= {v_slowest:.6g} m/s the {strategy}-step schedule lifts off (Fc down to {d.margin:.6g} N) "
+                        f"for the plant m, k, c x ({1 + w.e_m:.4g}, {1 + w.e_k:.4g}, {1 + w.e_c:.4g}) with the force "
+                        f"changes late by ({', '.join(f'{x:.4g}' for x in w.delays)}) s")
+    assert in_the_box(w, uncertainty) and {abs(w.e_m), abs(w.e_k), abs(w.e_c)} == {0.3}
+    slowest_schedule = at_speed(d, PAPER, v_slowest, uncertainty)
+    assert held_minimum(slowest_schedule, PAPER, w) == pytest.approx(d.margin, abs=1e-9) and d.margin < -0.5
+
+
+def test_switch_times_by_name(target_designs):
+    one, three, four = target_designs[1], target_designs[3], target_designs[4]
+    assert (one.t1, one.t2, one.t3) == (one.switch_times[0], None, None)
+    assert (three.t1, three.t2, three.t3) == (*three.switch_times, None)
+    assert (four.t1, four.t2, four.t3) == four.switch_times and len(set(four.switch_times)) == 3
+
+
+def test_a_paper_design_that_does_not_exist_keeps_its_reason():
+    """zeta = 0.55: the paper's 4-step design does not exist; with bounds the robust one gives the same reason."""
+    model = {"m": 1.0, "k": 100.0, "c": 11.0, "Fd": 5.0, "Qm": 10.0}
+    paper = design(4, **model)
+    d = robust.robust_design(4, **model, uncertainty=robust.Uncertainty(0.05, 0.0, 0.0, 0.001))
+    assert not paper.feasible and not d.feasible
+    assert d.reason == paper.reason and math.isnan(d.v_approach) and d.worst is None
+
+
+# --- the schedule families: the paper's designs at their ends, at rest at x2d in between ----------------------
+
+FAMILY_MODELS = {"paper": PAPER, "other": OTHER, "zeta-0.3": {"m": 1.0, "k": 100.0, "c": 6.0, "Fd": 5.0, "Qm": 10.0},
+                 "Fd-near-Qm": dict(PAPER, Fd=8.0)}  # the last: v3 < 2 v2
+
+
+@pytest.mark.parametrize("name", FAMILY_MODELS)
+def test_the_families_run_between_the_papers_designs(name):
+    """The 3-step family runs from the paper's 2 steps (a +Qm phase of zero length) to its 3 steps, the 4-step
+    family from the paper's 3 steps (a -Qm phase of zero length) through its 4 steps and beyond; the paper's
+    designs here are those of the independent reference (harness/reference.py)."""
+    model = FAMILY_MODELS[name]
+    two, three, four = (reference.design_strategy(s, **model) for s in (2, 3, 4))
+    v2, v3 = two.v_approach, three.v_approach
+    # near v2 the +Qm phase grows as the square root of v_a - v2: 1e-12 above it, 1e-6 of t1
+    assert robust.family_schedule(3, v2 * (1 + 1e-12), **model) == pytest.approx((two.t1, two.t1), rel=1e-5)
+    assert robust.family_schedule(3, v3, **model) == pytest.approx(three.switch_times, rel=1e-9)
+    assert robust.family_schedule(4, v3, **model) == pytest.approx((three.t1, three.t2, three.t2), rel=1e-9)
+    assert robust.family_schedule(4, four.v_approach, **model) == pytest.approx(four.switch_times, rel=1e-9)
+    for strategy, v_a in ((3, v2 * (1 - 1e-8)), (3, v3 * (1 + 1e-8)), (4, v3 * (1 - 1e-8)), (3, 0.5 * v2)):
+        assert robust.family_schedule(strategy, v_a, **model) is None, (strategy, v_a)
+
+
+@pytest.mark.parametrize("name", FAMILY_MODELS)
+def test_every_schedule_of_the_families_ends_at_rest_at_x2d(name):
+    """Between the ends, on the model (matrix exponential): every 3-step schedule stops at x2d at its last
+    switch, every 4-step one too, its braking ending where x2' = 0 (the paper's t1)."""
+    model = FAMILY_MODELS[name]
+    m, k, c, Fd, Qm = (model[n] for n in ("m", "k", "c", "Fd", "Qm"))
+    v2, v3 = (reference.design_strategy(s, **model).v_approach for s in (2, 3))
+    for strategy, v_a in [(3, v) for v in np.linspace(v2, v3, 6)[1:-1]] + [(4, v3 * f) for f in (1.0001, 1.01, 1.3, 2)]:
+        times = robust.family_schedule(strategy, v_a, **model)
+        levels = (-Qm, Qm, Fd) if strategy == 3 else (-Qm, Qm, -Qm, Fd)
+        assert 0.0 < times[0] < times[1] <= times[-1], (strategy, v_a, times)
+        (x, v), _ = model_trajectory(levels, times, v_a, m, k, c, samples=2)
+        assert x == pytest.approx(-Fd / k, abs=1e-12) and v == pytest.approx(0.0, abs=1e-11), (strategy, v_a)
+        if strategy == 4:
+            (_, v_turn), _ = model_trajectory(levels[:2], times[:1], v_a, m, k, c, samples=2)
+            assert v_turn == pytest.approx(0.0, abs=1e-11), v_a
+
+
+def test_only_the_three_and_four_step_schedules_have_a_family():
+    for strategy in (1, 2, 5):
+        with pytest.raises(ValueError, match=f"only the 3- and 4-step schedules have a free approach velocity, got "
+                                             f"strategy={strategy}"):
+            robust.family_schedule(strategy, 2.0, **PAPER)
+
+
 # --- bounds and their errors --------------------------------------------------------------------------------
 
 
@@ -254,7 +428,21 @@ def test_bad_bounds_are_named(bounds, named):
 
 def test_a_box_reaching_overdamped_plants_is_reported():
     d = robust.robust_design(2, **dict(PAPER, c=19.0), uncertainty=robust.Uncertainty(m=0.1, k=0.1, c=0.1))
-    assert not d.feasible and "zeta" in d.reason
+    zeta = 19.0 * 1.1 / (2.0 * math.sqrt(0.9 * 100.0 * 0.9 * 1.0))  # the lightest, softest, most damped plant
+    assert not d.feasible and math.isnan(d.v_approach) and d.switch_times == ()
+    assert d.reason == (f"the box reaches plants that are not underdamped (zeta up to {zeta:.6g} >= 1), outside the "
+                        "scope of these designs (0 <= zeta < 1)")
+    assert f"{zeta:.6g}" == "1.16111"
+
+
+@pytest.mark.parametrize(("c", "bounds", "refused"), [
+    (16.0, {"c": 0.25}, True), (18.0, {"m": 0.19}, True), (18.0, {"k": 0.19}, True),  # zeta = 1 exactly
+    (15.9, {"c": 0.25}, False), (17.9, {"m": 0.19}, False), (17.9, {"k": 0.19}, False),  # zeta = 0.994, 0.994
+])
+def test_a_box_whose_most_damped_plant_is_critically_damped_is_refused(c, bounds, refused):
+    d = robust.robust_design(1, **dict(PAPER, c=c), uncertainty=robust.Uncertainty(**bounds))
+    assert d.feasible == (not refused), d.reason
+    assert ("zeta up to 1 >= 1" in d.reason) if refused else d.reason is None
 
 
 # --- in the controller FMU ---------------------------------------------------------------------------------------

@@ -426,7 +426,7 @@ def _interior_search(evaluate, start: Scenario, start_force: float, uncertainty:
             trial[index] = value
             return evaluate(_scenario(trial))
 
-        grid = [lo + (hi - lo) * i / 6.0 for i in range(7)]
+        grid = [lo + (hi - lo) * i / 6.0 for i in range(6)] + [hi]  # lo + (hi - lo) can exceed hi by an ulp
         forces = [along(value) for value in grid]
         i = min(range(7), key=forces.__getitem__)
         a, b = grid[max(i - 1, 0)], grid[min(i + 1, 6)]
