@@ -112,6 +112,11 @@ TESTS = {
                                      ["tests/cosim/test_connections.py"]),
     # The master and its instance kinds: the small C FMUs first (seconds), then the project's FMUs.
     "harness/cosim/master.py": (MASTER_FAST, MASTER),
+    "harness/cosim/result.py": (MASTER_FAST, MASTER),  # what a run returns: every run of the master makes one
+    "harness/cosim/system.py": (MASTER_FAST, MASTER),
+    "harness/cosim/experiment.py": (["tests/cosim/test_experiment.py", "-k",  # the command-line runs second
+                                     "not first_run and not told and not names_where and not ssp"],
+                                    ["tests/cosim/test_experiment.py"]),
     "harness/cosim/watchdog.py": (HANGS, ["tests/test_hardening.py", "tests/cosim/test_progress.py"]),
     "harness/cosim/instances/model_exchange.py": (ME_FAST, ME),
     "harness/cosim/instances/integrators.py": (ME_FAST, ME),

@@ -4,6 +4,7 @@ summary says where each setting came from (``harness.cosim.experiment``)."""
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -48,6 +49,48 @@ def test_what_an_fmus_default_experiment_declares():
                                               r"step > 0"):
         fmu_settings(Declared(), "ball")
 
+
+
+@pytest.mark.parametrize(("attribute", "text", "allowed"), [
+    ("stopTime", "inf", "a finite time"), ("startTime", "nan", "a finite time"),
+    ("stepSize", "-0.01", "a finite step > 0"), ("stepSize", "inf", "a finite step > 0"),
+])
+def test_a_default_experiment_value_that_is_not_finite_or_a_step_not_above_zero_is_refused(attribute, text, allowed):
+    declared = type("Declared", (), {"startTime": None, "stopTime": None, "stepSize": None, attribute: text})()
+    with pytest.raises(ExperimentError, match=rf"^instance 'ball': DefaultExperiment {attribute}='{text}'; allowed: "
+                                              rf"{re.escape(allowed)}$"):
+        fmu_settings(declared, "ball")
+
+
+def test_a_default_experiment_may_start_before_zero_and_step_by_any_positive_amount():
+    declared = type("Declared", (), {"startTime": "-2.5", "stopTime": "-1", "stepSize": "1e-300"})()
+    assert fmu_settings(declared, "ball") == {"start_time": -2.5, "stop_time": -1.0, "step": 1e-300}
+
+
+@pytest.mark.parametrize("text", ["three", object(), [3.0]])
+def test_a_default_experiment_value_that_is_not_a_number_is_refused_naming_it(text):
+    declared = type("Declared", (), {"startTime": None, "stopTime": text, "stepSize": None})()
+    with pytest.raises(ExperimentError, match=rf"^instance 'ball': DefaultExperiment stopTime={re.escape(repr(text))} "
+                                              r"is not a number$"):
+        fmu_settings(declared, "ball")
+
+
+def test_three_fmus_are_named_in_one_list_and_the_earliest_start_says_so():
+    declared = {"a": {"start_time": 0.5, "step": 0.1}, "b": {"start_time": 0.5, "step": 0.1},
+                "c": {"start_time": 0.5, "step": 0.1}, "d": {"start_time": 1.0}}
+    chosen = choose(NOTHING, declared, DEFAULTS, OPTIONS)
+    assert chosen["start_time"] == Choice(0.5, "the DefaultExperiment of a, b and c (the earliest; d 1.0 s)")
+    assert chosen["step"] == Choice(0.1, "the DefaultExperiment of a, b and c")
+    assert chosen["stop_time"] == Choice(1.0, "the default")
+    assert describe(chosen) == ("start 0.5 s from the DefaultExperiment of a, b and c (the earliest; d 1.0 s); "
+                                "stop 1.0 s: the default; h = 0.1 s from the DefaultExperiment of a, b and c")
+
+
+def test_what_the_command_gives_or_defaults_is_told_after_a_colon_anything_else_after_from():
+    given = {"start_time": 0.0, "stop_time": 2.0, "step": 0.5}
+    origins = {"start_time": "this command's defaults", "stop_time": "--stop-time", "step": "the defaults"}
+    assert describe(choose(given, {}, DEFAULTS, origins)) == (
+        "start 0.0 s: this command's defaults; stop 2.0 s from --stop-time; h = 0.5 s: the defaults")
 
 def run_cli(*args, cwd):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}

@@ -113,3 +113,17 @@ def test_an_fmi2_enumeration_is_a_32_bit_integer_and_an_fmi3_one_a_64_bit_intege
 def test_a_type_the_master_does_not_convert_keeps_its_value():
     marker = object()
     assert typed_start_value("Clock", marker) is marker
+
+
+@pytest.mark.parametrize(("kind", "bits", "signed"), [
+    ("Int8", 8, True), ("UInt8", 8, False), ("Int16", 16, True), ("UInt16", 16, False), ("Int32", 32, True),
+    ("UInt32", 32, False), ("Int64", 64, True), ("UInt64", 64, False), ("Integer", 32, True),
+])
+def test_every_integer_type_takes_exactly_the_values_of_its_bits(kind, bits, signed):
+    """The range written out from the bits: -2**(bits-1) .. 2**(bits-1) - 1 signed, 0 .. 2**bits - 1 unsigned;
+    both ends are taken, one beyond either end is refused, and the message says the same range."""
+    low, high = (-2**(bits - 1), 2**(bits - 1) - 1) if signed else (0, 2**bits - 1)
+    version = "2.0" if kind == "Integer" else "3.0"
+    assert [typed_start_value(kind, value, version) for value in (low, high, low - 1, high + 1)] == [
+        low, high, None, None]
+    assert allowed_values(kind, version) == f"a whole number from {low} to {high}"
