@@ -112,8 +112,9 @@ TESTS = {
                                      ["tests/cosim/test_connections.py"]),
     # The master and its instance kinds: the small C FMUs first (seconds), then the project's FMUs.
     "harness/cosim/master.py": (MASTER_FAST, MASTER),
-    "harness/cosim/result.py": (MASTER_FAST, MASTER),  # what a run returns: every run of the master makes one
-    "harness/cosim/system.py": (MASTER_FAST, MASTER),
+    # what a run returns and what a system is made of: their own tests, then every run of the master
+    "harness/cosim/result.py": (["tests/cosim/test_result.py"], ["tests/cosim/test_result.py", *MASTER_FAST]),
+    "harness/cosim/system.py": (["tests/cosim/test_system.py"], ["tests/cosim/test_system.py", *MASTER_FAST]),
     "harness/cosim/experiment.py": (["tests/cosim/test_experiment.py", "-k",  # the command-line runs second
                                      "not first_run and not told and not names_where and not ssp"],
                                     ["tests/cosim/test_experiment.py"]),
