@@ -35,6 +35,8 @@ def own_fmus(tmp_path_factory, c_fmus):
     * ``FussyRamp`` — the ramp failing any doStep that would end between 0.33 and 0.37 s (with a log message);
     * ``Stopper`` — the ticker (Model Exchange only) ending the simulation at the first fall of its input u
       through 0 (fmi2NewDiscreteStates' terminateSimulation);
+    * ``ErringCounter`` — the counter ending the simulation at its limit (fmi2Discard, fmi2Terminated true) with
+      an error in its log (fmi2Error) instead of the counter's discard message;
     * ``Soon`` — the ramp announcing a time event 1e-4 s ahead, always (y = time + 1e-4);
     * ``Flipper`` — ``y`` changes sign at every doStep of positive size, ``flips`` counts them: an indicator on
       ``y`` crosses however short the step (chattering)."""
@@ -78,9 +80,12 @@ static fmi2Status model_step(Model *m, double t, double h) {
     stopper = (SOURCES / "Ticker.c").read_text().replace("        m->v.r[1] = time;\n",
                                                          "        m->v.r[1] = time;\n"
                                                          "        info->terminateSimulation = fmi2True;\n")
+    erring = (SOURCES / "Counter.c").read_text().replace('log_message(m, fmi2Discard, "logStatusDiscard",',
+                                                        'log_message(m, fmi2Error, "logStatusError",')
     soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
     return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
             "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
+            "ErringCounter": build("ErringCounter", dest, code=erring, like="Counter"),
             "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
             "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
             "Stopper": build("Stopper", dest, code=stopper, like="Ticker"),
@@ -149,7 +154,19 @@ def test_a_step_below_the_resolution_of_the_times_is_refused_and_one_above_it_is
     master = Master(System([]), step=1e-16, tolerance=1e-17, max_steps=10**17)
     with pytest.raises(ValueError, match=r"step = 1e-16 s is below the resolution of the times 1\.0 to 2\.0 s"):
         master.check_run(1.0, 2.0)
+    with pytest.raises(ValueError, match=r"step = 1e-16 s is below the resolution of the times 0\.5 to 1\.0 s"):
+        master.check_run(0.5, 1.0)  # the stop alone: 1.0 + 1e-16 is 1.0 (1.0 - 1e-16 is not), 0.5 + 1e-16 is not 0.5
     master.check_run(-1.0, 0.5)
+
+
+@pytest.mark.parametrize("steps", [5, 10])
+def test_profiling_counts_the_fmu_calls_of_the_stepping_loop_only(c_fmus, steps):
+    """The gain (its input unconnected): the first exchange reads y, then each step is a doStep and a read of y;
+    setting its start value k, initialization and reading k after it are not counted."""
+    system = System([Instance("gain", c_fmus["Gain"], {"k": 3.0})])
+    result = Master(system, step=0.1, profile=True).simulate(0.0, steps * 0.1)
+    assert result.statistics.fmu_calls == {"gain": 1 + 2 * steps} and result.parameters == {"gain.k": 3.0}
+    assert result.statistics.do_step_calls == {"gain": steps} and result.statistics.fmu_seconds["gain"] > 0.0
 
 
 def test_what_cannot_be_a_time_event_source_or_an_indicator_is_refused_with_what_can(c_fmus):
@@ -380,3 +397,15 @@ def test_a_master_indicator_on_a_model_exchange_fmus_own_event_costs_one_trial_p
     assert [(e.indicator, e.direction) for e in statistics.events] == [("ball.h", -1)] * len(bounces)
     assert [e.time for e in statistics.events] == pytest.approx(bounces, abs=1e-8)
     assert statistics.location_trials == statistics.rollbacks == len(bounces) == 4
+
+
+def test_an_fmu_that_ends_the_simulation_with_an_error_in_its_log_has_failed(own_fmus, c_fmus):
+    """fmi2Discard with fmi2Terminated true is a clean end (the counter), unless the FMU logged an error with it:
+    then the run fails, naming the step and the logged error (PythonFMU reports fmi2Terminated after any doStep
+    that returned False)."""
+    clean = Master(System([Instance("counter", c_fmus["Counter"], {"limit": 2})]), step=0.1).simulate(0.0, 1.0)
+    assert clean.complete and clean.ended_by.startswith("instance 'counter' ended the simulation at t = 0.2 s")
+    with pytest.raises(MasterError, match=r"^instance 'counter' \(ErringCounter\.fmu\) failed in doStep\(t=0\.2\d*, "
+                                          r"h=0\.1\d*\).*FMU log: .*count reached its limit 2") as caught:
+        Master(System([Instance("counter", own_fmus["ErringCounter"], {"limit": 2})]), step=0.1).simulate(0.0, 1.0)
+    assert not caught.value.result.complete and list(caught.value.result.values["counter.count"]) == [0, 1, 2]
