@@ -35,6 +35,8 @@ def own_fmus(tmp_path_factory, c_fmus):
     * ``FussyRamp`` — the ramp failing any doStep that would end between 0.33 and 0.37 s (with a log message);
     * ``Stopper`` — the ticker (Model Exchange only) ending the simulation at the first fall of its input u
       through 0 (fmi2NewDiscreteStates' terminateSimulation);
+    * ``StrictGain`` — the gain refusing its input u before fmi2EnterInitializationMode, as FMI 2.0's table of
+      calls allows an input to be set in initialization mode and after, never in the instantiated state;
     * ``ErringCounter`` — the counter ending the simulation at its limit (fmi2Discard, fmi2Terminated true) with
       an error in its log (fmi2Error) instead of the counter's discard message;
     * ``Soon`` — the ramp announcing a time event 1e-4 s ahead, always (y = time + 1e-4);
@@ -82,9 +84,21 @@ static fmi2Status model_step(Model *m, double t, double h) {
                                                          "        info->terminateSimulation = fmi2True;\n")
     erring = (SOURCES / "Counter.c").read_text().replace('log_message(m, fmi2Discard, "logStatusDiscard",',
                                                         'log_message(m, fmi2Error, "logStatusError",')
+    refusal = ('if (!m->entered && #Kind[0] == \'R\' && vr[k] == 0) { log_message(m, fmi2Error, "logStatusError", '
+               '"u is an input: set it in initialization mode or later"); return fmi2Error; } ')
+    strict_frame = (
+        frame.replace("    int model_exchange;\n} Model;", "    int model_exchange;\n    int entered;\n} Model;")
+        .replace("fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }",
+                 "fmi2Status fmi2EnterInitializationMode(fmi2Component c) { ((Model *)c)->entered = 1; "
+                 "return fmi2OK; }")
+        .replace("    memset(&m->v, 0, sizeof m->v);\n", "    memset(&m->v, 0, sizeof m->v);\n    m->entered = 0;\n")
+        .replace("            m->v.field[vr[k]] = value[k];", f"            {refusal}m->v.field[vr[k]] = value[k];"))
+    assert strict_frame.count("entered") == 4
+    strict = (SOURCES / "Gain.c").read_text().replace('#include "fmu_frame.c"', strict_frame)
     soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
     return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
             "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
+            "StrictGain": build("StrictGain", dest, code=strict, variables=MODELS["Gain"]),
             "ErringCounter": build("ErringCounter", dest, code=erring, like="Counter"),
             "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
             "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
@@ -409,3 +423,11 @@ def test_an_fmu_that_ends_the_simulation_with_an_error_in_its_log_has_failed(own
                                           r"h=0\.1\d*\).*FMU log: .*count reached its limit 2") as caught:
         Master(System([Instance("counter", own_fmus["ErringCounter"], {"limit": 2})]), step=0.1).simulate(0.0, 1.0)
     assert not caught.value.result.complete and list(caught.value.result.values["counter.count"]) == [0, 1, 2]
+
+
+def test_an_fmi2_start_value_of_an_input_is_set_in_initialization_mode(own_fmus):
+    """FMI 2.0 lets a master set an input in initialization mode, not before it (the strict gain refuses that):
+    the start value u = 1.5 is taken, y = k u = 3.0 from the first row."""
+    result = Master(System([Instance("gain", own_fmus["StrictGain"], {"u": 1.5})]), step=0.1).simulate(0.0, 0.2)
+    assert list(result.values["gain.y"]) == [3.0, 3.0, 3.0]
+    assert not [m for m in result.messages if m.status >= 3]
