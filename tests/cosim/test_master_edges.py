@@ -37,6 +37,8 @@ def own_fmus(tmp_path_factory, c_fmus):
       through 0 (fmi2NewDiscreteStates' terminateSimulation);
     * ``StrictGain`` — the gain refusing its input u before fmi2EnterInitializationMode, as FMI 2.0's table of
       calls allows an input to be set in initialization mode and after, never in the instantiated state;
+    * ``LostCounter``, ``FarCounter`` — the counter whose fmi2GetRealStatus(fmi2LastSuccessfulTime) says -1.0 s
+      or infinity;
     * ``ErringCounter`` — the counter ending the simulation at its limit (fmi2Discard, fmi2Terminated true) with
       an error in its log (fmi2Error) instead of the counter's discard message;
     * ``Soon`` — the ramp announcing a time event 1e-4 s ahead, always (y = time + 1e-4);
@@ -95,10 +97,15 @@ static fmi2Status model_step(Model *m, double t, double h) {
         .replace("            m->v.field[vr[k]] = value[k];", f"            {refusal}m->v.field[vr[k]] = value[k];"))
     assert strict_frame.count("entered") == 4
     strict = (SOURCES / "Gain.c").read_text().replace('#include "fmu_frame.c"', strict_frame)
+    reporting = {name: (SOURCES / "Counter.c").read_text().replace(
+        '#include "fmu_frame.c"', "#include <math.h>\n" + frame.replace("    *value = ((Model *)c)->v.time;",
+                                                                          f"    *value = {last}; (void)c;"))
+        for name, last in (("LostCounter", "-1.0"), ("FarCounter", "HUGE_VAL"))}
     soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
     return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
             "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
             "StrictGain": build("StrictGain", dest, code=strict, variables=MODELS["Gain"]),
+            **{name: build(name, dest, code=code, like="Counter") for name, code in reporting.items()},
             "ErringCounter": build("ErringCounter", dest, code=erring, like="Counter"),
             "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
             "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
@@ -431,3 +438,14 @@ def test_an_fmi2_start_value_of_an_input_is_set_in_initialization_mode(own_fmus)
     result = Master(System([Instance("gain", own_fmus["StrictGain"], {"u": 1.5})]), step=0.1).simulate(0.0, 0.2)
     assert list(result.values["gain.y"]) == [3.0, 3.0, 3.0]
     assert not [m for m in result.messages if m.status >= 3]
+
+
+@pytest.mark.parametrize("name", ["LostCounter", "FarCounter"])
+def test_an_fmu_ending_the_simulation_at_a_time_outside_the_step_ends_it_at_the_steps_start(own_fmus, name):
+    """The counter ends the simulation in its step from 0.5 s; a last successful time before that step (-1.0 s) or
+    not finite cannot be where it ended: the run ends at 0.5 s, the row there being the last."""
+    result = Master(System([Instance("counter", own_fmus[name], {"limit": 5})]), step=0.1).simulate(0.0, 3.0)
+    assert result.complete and result.ended_by == ("instance 'counter' ended the simulation at t = 0.5 s (fmi2Discard "
+                                                   "with fmi2Terminated)")
+    assert result.values["time"][-1] == pytest.approx(0.5)
+    assert list(result.values["counter.count"]) == [0, 1, 2, 3, 4, 5]
