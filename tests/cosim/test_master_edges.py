@@ -449,3 +449,15 @@ def test_an_fmu_ending_the_simulation_at_a_time_outside_the_step_ends_it_at_the_
                                                    "with fmi2Terminated)")
     assert result.values["time"][-1] == pytest.approx(0.5)
     assert list(result.values["counter.count"]) == [0, 1, 2, 3, 4, 5]
+
+
+def test_a_bounce_counted_by_an_integer_indicator_is_located_by_bisection_alone(c_fmus):
+    """The ball's Integer output ``bounces`` changes at each impact: each is located by halving the step it lies in
+    until the bracket is the tolerance wide, ceil(log2(h / tolerance)) trials after one roll-back, and nothing else
+    costs a trial (the bounces before 1.5 s, in closed form: 0.45 s and 1.08 s)."""
+    h, tolerance = 0.01, 1e-10
+    system = System([Instance("ball", c_fmus["BouncingBall"])], indicators=[EventIndicator("ball.bounces")])
+    stats = Master(system, step=h, tolerance=tolerance).simulate(0.0, 1.5).statistics
+    expected = bounce_times(1.5)
+    assert len(expected) == 2 and [e.time for e in stats.events] == pytest.approx(expected, abs=1e-9)
+    assert stats.rollbacks == 2 and stats.location_trials == 2 * math.ceil(math.log2(h / tolerance)) == 2 * 27
