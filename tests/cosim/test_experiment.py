@@ -149,3 +149,10 @@ def test_an_ssp_runs_its_own_default_experiment(c_fmus, tmp_path):
     assert fixed.returncode == 0, fixed.stderr
     assert fixed.stdout.splitlines()[1] == ("  start 0.0 s, stop 0.3 s and h = 0.001 s from chain.ssp's "
                                             "DefaultExperiment")
+
+
+def test_a_choice_is_a_value():
+    choice = Choice(0.01, "--step")
+    assert len({choice, Choice(0.01, "--step")}) == 1
+    with pytest.raises(AttributeError):  # dataclasses.FrozenInstanceError
+        choice.value = 0.02
