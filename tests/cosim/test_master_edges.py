@@ -39,6 +39,7 @@ def own_fmus(tmp_path_factory, c_fmus):
       calls allows an input to be set in initialization mode and after, never in the instantiated state;
     * ``LostCounter``, ``FarCounter`` — the counter whose fmi2GetRealStatus(fmi2LastSuccessfulTime) says -1.0 s
       or infinity;
+    * ``UnsureCounter`` — the counter whose fmi2GetBooleanStatus(fmi2Terminated) fails (as PythonFMU's does);
     * ``ErringCounter`` — the counter ending the simulation at its limit (fmi2Discard, fmi2Terminated true) with
       an error in its log (fmi2Error) instead of the counter's discard message;
     * ``Soon`` — the ramp announcing a time event 1e-4 s ahead, always (y = time + 1e-4);
@@ -101,11 +102,15 @@ static fmi2Status model_step(Model *m, double t, double h) {
         '#include "fmu_frame.c"', "#include <math.h>\n" + frame.replace("    *value = ((Model *)c)->v.time;",
                                                                           f"    *value = {last}; (void)c;"))
         for name, last in (("LostCounter", "-1.0"), ("FarCounter", "HUGE_VAL"))}
+    unsure = (SOURCES / "Counter.c").read_text().replace('#include "fmu_frame.c"', frame.replace(
+        "    *value = ((Model *)c)->v.terminated;\n    return fmi2OK;",
+        "    (void)c; (void)value;\n    return fmi2Error;"))
     soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
     return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
             "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
             "StrictGain": build("StrictGain", dest, code=strict, variables=MODELS["Gain"]),
             **{name: build(name, dest, code=code, like="Counter") for name, code in reporting.items()},
+            "UnsureCounter": build("UnsureCounter", dest, code=unsure, like="Counter"),
             "ErringCounter": build("ErringCounter", dest, code=erring, like="Counter"),
             "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
             "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
@@ -461,3 +466,12 @@ def test_a_bounce_counted_by_an_integer_indicator_is_located_by_bisection_alone(
     expected = bounce_times(1.5)
     assert len(expected) == 2 and [e.time for e in stats.events] == pytest.approx(expected, abs=1e-9)
     assert stats.rollbacks == 2 and stats.location_trials == 2 * math.ceil(math.log2(h / tolerance)) == 2 * 27
+
+
+def test_a_discard_from_an_fmu_that_cannot_say_whether_it_terminated_is_a_failure(own_fmus):
+    """fmi2Discard from doStep, and fmi2GetBooleanStatus(fmi2Terminated) fails: the FMU did not ask to end the run,
+    so the step failed, named with what the counter logged."""
+    with pytest.raises(MasterError, match=r"^instance 'counter' \(UnsureCounter\.fmu\) failed in doStep\(t=0\.2\d*, "
+                                          r"h=0\.1\d*\): .*FMU log: .*count reached its limit 2") as caught:
+        Master(System([Instance("counter", own_fmus["UnsureCounter"], {"limit": 2})]), step=0.1).simulate(0.0, 1.0)
+    assert list(caught.value.result.values["counter.count"]) == [0, 1, 2]
