@@ -40,6 +40,7 @@ def own_fmus(tmp_path_factory, c_fmus):
     * ``LostCounter``, ``FarCounter`` — the counter whose fmi2GetRealStatus(fmi2LastSuccessfulTime) says -1.0 s
       or infinity;
     * ``UnsureCounter`` — the counter whose fmi2GetBooleanStatus(fmi2Terminated) fails (as PythonFMU's does);
+    * ``WarningStair`` — the stair whose fmi2GetRealStatus(fmi2LastSuccessfulTime) gives the time with fmi2Warning;
     * ``ErringCounter`` — the counter ending the simulation at its limit (fmi2Discard, fmi2Terminated true) with
       an error in its log (fmi2Error) instead of the counter's discard message;
     * ``Soon`` — the ramp announcing a time event 1e-4 s ahead, always (y = time + 1e-4);
@@ -105,12 +106,16 @@ static fmi2Status model_step(Model *m, double t, double h) {
     unsure = (SOURCES / "Counter.c").read_text().replace('#include "fmu_frame.c"', frame.replace(
         "    *value = ((Model *)c)->v.terminated;\n    return fmi2OK;",
         "    (void)c; (void)value;\n    return fmi2Error;"))
+    warning_stair = (SOURCES / "Stair.c").read_text().replace('#include "fmu_frame.c"', frame.replace(
+        "    *value = ((Model *)c)->v.time;\n    return fmi2OK;",
+        "    *value = ((Model *)c)->v.time;\n    return fmi2Warning;"))
     soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
     return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
             "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
             "StrictGain": build("StrictGain", dest, code=strict, variables=MODELS["Gain"]),
             **{name: build(name, dest, code=code, like="Counter") for name, code in reporting.items()},
             "UnsureCounter": build("UnsureCounter", dest, code=unsure, like="Counter"),
+            "WarningStair": build("WarningStair", dest, code=warning_stair, like="Stair"),
             "ErringCounter": build("ErringCounter", dest, code=erring, like="Counter"),
             "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
             "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
@@ -475,3 +480,13 @@ def test_a_discard_from_an_fmu_that_cannot_say_whether_it_terminated_is_a_failur
                                           r"h=0\.1\d*\): .*FMU log: .*count reached its limit 2") as caught:
         Master(System([Instance("counter", own_fmus["UnsureCounter"], {"limit": 2})]), step=0.1).simulate(0.0, 1.0)
     assert list(caught.value.result.values["counter.count"]) == [0, 1, 2]
+
+
+def test_a_last_successful_time_given_with_a_warning_is_where_the_simulation_ended(own_fmus, c_fmus):
+    """The stair ends the simulation having reached the end of its step from 0.9 s; its fmi2GetRealStatus says
+    1.0 s with fmi2Warning, which is a value like fmi2OK's: the run ends at 1.0 s, the ramp stepped there too."""
+    system = System([Instance("stair", own_fmus["WarningStair"]), Instance("ramp", c_fmus["Ramp"])])
+    result = Master(system, step=0.1).simulate(0.0, 3.0)
+    assert result.complete and result.ended_by.startswith("instance 'stair' ended the simulation at t = 1.0")
+    last = result.values[-1]
+    assert (last["time"], last["ramp.y"], last["stair.counter"]) == (pytest.approx(1.0), pytest.approx(1.0), 10)
