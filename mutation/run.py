@@ -67,8 +67,8 @@ ME_FAST = ["tests/cosim/test_model_exchange_edges.py", "tests/cosim/test_master_
            "tests/cosim/test_master_edges.py", "-k", "not cli and not usage_errors"]
 ME = [*ME_FAST[:3], "tests/test_forms.py", "tests/cosim/test_messages.py", "tests/cosim/test_c_fmus.py"]
 FMI3_FAST = ["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_model_exchange_edges.py",
-             "tests/cosim/test_master_edges.py", "-k", "not cli and not usage_errors"]
-FMI3 = [*FMI3_FAST[:3], "tests/test_forms.py", "tests/cosim/test_messages.py"]
+             "tests/cosim/test_master_edges.py", "tests/cosim/test_c_fmus3.py", "-k", "not cli and not usage_errors"]
+FMI3 = [*FMI3_FAST[:4], "tests/test_forms.py", "tests/cosim/test_messages.py"]
 TESTS = {
     "fmu_src/plant/contact_plant_physics.py": (["tests/test_plant_physics.py"], PLANT),
     "fmu_src/plant/contact_plant_roots.py": (["tests/test_roots.py"], ["tests/test_roots.py", *PLANT]),
