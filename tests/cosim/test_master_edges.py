@@ -490,3 +490,26 @@ def test_a_last_successful_time_given_with_a_warning_is_where_the_simulation_end
     assert result.complete and result.ended_by.startswith("instance 'stair' ended the simulation at t = 1.0")
     last = result.values[-1]
     assert (last["time"], last["ramp.y"], last["stair.counter"]) == (pytest.approx(1.0), pytest.approx(1.0), 10)
+
+
+def test_an_fmi3_step_that_warns_is_taken_and_counted(tmp_path, monkeypatch):
+    """FMI 3.0 Co-Simulation: the counter (limit 5) whose doStep to count 2 returns fmi3Warning, with a message: the
+    warning is logged, the step taken like any other, and the run ends where the counter ends it, 5 doSteps in."""
+    import dataclasses
+
+    import c_fmus3
+
+    source = (c_fmus3.SOURCES / "Counter3.c").read_text().replace(
+        "v->limit, end);\n    }\n    return fmi3OK;",
+        'v->limit, end);\n    }\n    if (v->count == 2) {\n        log_message(m, fmi3Warning, "logStatusWarning", '
+        '"count is 2");\n        return fmi3Warning;\n    }\n    return fmi3OK;')
+    assert "count is 2" in source
+    (tmp_path / "WarningCounter3.c").write_text(source)
+    monkeypatch.setitem(c_fmus3.MODELS, "WarningCounter3",
+                        dataclasses.replace(c_fmus3.MODELS["Counter3"], source=str(tmp_path / "WarningCounter3")))
+    fmu = c_fmus3.build("WarningCounter3", tmp_path)
+    result = Master(System([Instance("counter", fmu, {"limit": 5})]), step=0.1).simulate(0.0, 3.0)
+    assert result.complete and result.ended_by.startswith("instance 'counter' ended the simulation at t = 0.5")
+    assert list(result.values["counter.count"]) == [0, 1, 2, 3, 4, 5]
+    assert result.statistics.do_step_calls == {"counter": 5}
+    assert [m.message for m in result.messages if m.status == 1] == ["count is 2"]
