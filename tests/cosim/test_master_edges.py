@@ -513,3 +513,12 @@ def test_an_fmi3_step_that_warns_is_taken_and_counted(tmp_path, monkeypatch):
     assert list(result.values["counter.count"]) == [0, 1, 2, 3, 4, 5]
     assert result.statistics.do_step_calls == {"counter": 5}
     assert [m.message for m in result.messages if m.status == 1] == ["count is 2"]
+
+
+def test_a_misspelt_name_gets_at_most_four_close_names(c_fmus):
+    """Five inputs of AllTypes are as close to 'x_in' (r_in, i_in, e_in, b_in, s_in): four are named."""
+    with pytest.raises(StartValueError, match=r"instance 'types' \(AllTypes\.fmu\) has no variable 'x_in'; close "
+                                              r"names: ") as caught:
+        Master(System([Instance("types", c_fmus["AllTypes"], {"x_in": 1.0})]), step=0.1).simulate(0.0, 0.1)
+    named = str(caught.value).split("close names: ")[1].split(", ")
+    assert len(named) == 4 and set(named) < {"r_in", "i_in", "e_in", "b_in", "s_in"}
