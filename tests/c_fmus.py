@@ -119,7 +119,7 @@ def model_description(name: str, can_roll_back: bool, variables: list[Var] | Non
     units = "".join(f'    <Unit name="{unit}">\n      <BaseUnit {base[unit]}/>\n    </Unit>\n' for unit in used)
     units = f"  <UnitDefinitions>\n{units}  </UnitDefinitions>\n" if used else ""
     experiment = EXPERIMENTS.get(like) if experiment is None else experiment
-    default = ("  <DefaultExperiment " + " ".join(f'{k}="{v!r}"' for k, v in experiment.items()) + "/>\n"
+    default = ("  <DefaultExperiment " + " ".join(f'{k}={quoteattr(str(v))}' for k, v in experiment.items()) + "/>\n"
                if experiment else "")
     state = f'canGetAndSetFMUstate="{flag}" canSerializeFMUstate="{flag}"'
     indicators = (f' numberOfEventIndicators="{EVENT_INDICATORS.get(like, 0)}"'

@@ -4,7 +4,8 @@ DefaultExperiment (each FMU's, or the SSP's), else the command's defaults; and h
 Several FMUs that declare a setting: the run starts at the earliest start, stops at the latest stop and steps
 with the smallest step any of them declares (so that none is cut short or stepped coarser than it asks).
 An FMU's DefaultExperiment ``tolerance`` is its own solver's relative tolerance, not the master's event-time
-tolerance (seconds), and is not taken for it.
+tolerance (seconds), and is not taken for it; the instance passes it to its FMU at initialization
+(``instances.base.FmuInstance.tolerance_for_the_fmu``).
 """
 
 from __future__ import annotations

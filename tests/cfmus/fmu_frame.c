@@ -51,6 +51,7 @@ typedef struct {
     char name[STRING_SIZE];
     int logging;
     int model_exchange;
+    double tolerance; /* fmi2SetupExperiment's, or -1 where it was not defined */
 } Model;
 
 static void model_start(Model *m);
@@ -111,7 +112,8 @@ void fmi2FreeInstance(fmi2Component c) { free(c); }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolerance_defined, fmi2Real tolerance,
                                fmi2Real start, fmi2Boolean stop_defined, fmi2Real stop) {
-    (void)tolerance_defined; (void)tolerance; (void)stop_defined; (void)stop;
+    (void)stop_defined; (void)stop;
+    ((Model *)c)->tolerance = tolerance_defined ? tolerance : -1.0;
     ((Model *)c)->v.time = start;
     return fmi2OK;
 }

@@ -106,3 +106,55 @@ def test_an_ssp_runs_its_own_default_experiment(c_fmus, tmp_path):
     assert fixed.returncode == 0, fixed.stderr
     assert fixed.stdout.splitlines()[1] == ("  start 0.0 s, stop 0.3 s and h = 0.001 s from chain.ssp's "
                                             "DefaultExperiment")
+
+
+TOLERANCE_PROBE = """/* Real output tolerance: what fmi2SetupExperiment gave it (-1: none was defined). */
+#define N_REAL 1
+#define N_INTEGER 0
+#define N_BOOLEAN 0
+#define N_STRING 0
+#define CAN_ROLL_BACK 1
+#include "fmu_frame.c"
+
+static void model_start(Model *m) { m->v.r[0] = 0.0; }
+
+static void model_outputs(Model *m) { m->v.r[0] = m->tolerance; }
+
+static fmi2Status model_step(Model *m, double t, double h) { (void)m; (void)t; (void)h; return fmi2OK; }
+"""
+
+
+@pytest.mark.parametrize(("declared", "given", "received"), [
+    ("1e-07", None, 1e-7),  # the FMU's own DefaultExperiment tolerance, as FMPy's simulate_fmu passes it
+    ("1e-07", 1e-9, 1e-9),  # the run's (--relative-tolerance) first
+    (None, 1e-9, 1e-9),
+    (None, None, -1.0),  # none defined
+])
+def test_a_co_simulation_fmu_is_given_its_own_tolerance_or_the_runs(tmp_path, c_fmus, declared, given, received):
+    """fmi2SetupExperiment gets the relative tolerance for the FMU's own solver (main gave none to an FMI 2.0
+    FMU, not even its DefaultExperiment's or the one asked for)."""
+    from c_fmus import Var, build
+
+    from harness.cosim.instances.integrators import IntegratorOptions
+    from harness.cosim.master import Instance, Master, System
+
+    experiment = {"startTime": 0.0, "stopTime": 1.0} | ({"tolerance": declared} if declared else {})
+    fmu = build("TolerancePlease", tmp_path, code=TOLERANCE_PROBE, variables=[Var("tolerance", "Real", "output", 0)],
+                experiment=experiment)
+    master = Master(System([Instance("probe", str(fmu))]), step=0.5, integrator=IntegratorOptions(
+        relative_tolerance=given))
+    result = master.simulate(0.0, 1.0)
+    assert result["probe.tolerance"][-1] == received
+
+
+@pytest.mark.parametrize("declared", ["-1e-6", "0", "INF", "NaN"])
+def test_a_declared_tolerance_that_is_no_tolerance_is_refused(tmp_path, c_fmus, declared):
+    from c_fmus import Var, build
+
+    from harness.cosim.master import Instance, Master, MasterError, System
+
+    fmu = build("TolerancePlease", tmp_path, code=TOLERANCE_PROBE, variables=[Var("tolerance", "Real", "output", 0)],
+                experiment={"tolerance": declared})
+    with pytest.raises(MasterError, match=f"instance 'probe': DefaultExperiment tolerance='{declared}'; allowed: a "
+                                          "finite relative tolerance > 0"):
+        Master(System([Instance("probe", str(fmu))]), step=0.5).simulate(0.0, 1.0)

@@ -39,6 +39,22 @@ class InstanceError(RuntimeError):
     ``MasterError``.)"""
 
 
+def _declared_tolerance(description, name: str) -> float | None:
+    """The relative tolerance the FMU's DefaultExperiment declares (None: none); a value that is not a finite
+    number > 0 is refused, naming it."""
+    text = getattr(description.defaultExperiment, "tolerance", None)
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise InstanceError(f"instance {name!r}: DefaultExperiment tolerance={text!r}; allowed: a finite relative "
+                            "tolerance > 0")
+    return value
+
+
 class SimulationEnded(Exception):
     """The FMU ended the simulation itself (FMI 3.0 doStep's terminateSimulation, a Model Exchange FMU's from
     its event iteration) at ``time`` (its last successful time; None where it cannot say)."""
@@ -78,6 +94,7 @@ class FmuInstance:
         self.pending_event = False
         self.next_event_time = math.inf
         self.ended_at: float | None = None  # where the FMU ended the simulation itself (lastSuccessfulTime)
+        self.declared_tolerance = _declared_tolerance(self.description, spec.name)
         unsupported = sorted({v.type for v in self.outputs} - set(self.TYPES))
         if unsupported:
             raise InstanceError(f"{self.name}: outputs of type {', '.join(unsupported)} are not supported "
@@ -108,6 +125,11 @@ class FmuInstance:
 
     def enter_initialization(self, start_time: float, stop_time: float, tolerance: float | None) -> None:
         raise NotImplementedError
+
+    def tolerance_for_the_fmu(self, tolerance: float | None) -> float | None:
+        """The relative tolerance the FMU's own solver is given at initialization: the run's, else the one its
+        DefaultExperiment declares, else none (as FMPy's simulate_fmu does)."""
+        return tolerance if tolerance is not None else self.declared_tolerance
 
     def exit_initialization(self) -> None:
         raise NotImplementedError

@@ -183,7 +183,8 @@ class Fmi2Access(FmuInstance):
     # --- initialization ---------------------------------------------------------------------------------
 
     def enter_initialization(self, start_time: float, stop_time: float, tolerance: float | None) -> None:
-        self.slave.setupExperiment(startTime=start_time, stopTime=stop_time)
+        self.slave.setupExperiment(tolerance=self.tolerance_for_the_fmu(tolerance), startTime=start_time,
+                                   stopTime=stop_time)
         self.slave.enterInitializationMode()
 
     def exit_initialization(self) -> None:

@@ -240,7 +240,8 @@ class Fmi3Access(FmuInstance):
     # --- initialization ---------------------------------------------------------------------------------
 
     def enter_initialization(self, start_time: float, stop_time: float, tolerance: float | None) -> None:
-        self.slave.enterInitializationMode(tolerance=tolerance, startTime=start_time, stopTime=stop_time)
+        self.slave.enterInitializationMode(tolerance=self.tolerance_for_the_fmu(tolerance), startTime=start_time,
+                                           stopTime=stop_time)
 
     def exit_initialization(self) -> None:
         self.slave.exitInitializationMode()

@@ -56,10 +56,8 @@ class ModelExchangeInstance:
                  scipy_method="DOP853"):
         super().__init__(spec, fmu, log, profile, reuse)
         self.options = IntegratorOptions(method, relative_tolerance, scipy_method)
-        declared = getattr(self.description.defaultExperiment, "tolerance", None) if \
-            self.description.defaultExperiment is not None else None
-        self.relative_tolerance = (relative_tolerance if relative_tolerance is not None else
-                                   float(declared) if declared else DEFAULT_RELATIVE_TOLERANCE)
+        chosen = self.tolerance_for_the_fmu(relative_tolerance)
+        self.relative_tolerance = chosen if chosen is not None else DEFAULT_RELATIVE_TOLERANCE
         self.nx = self.description.numberOfContinuousStates
         self.nz = self.description.numberOfEventIndicators
         self.needs_completed_step = bool(self.description.modelExchange.needsCompletedIntegratorStep)
