@@ -70,6 +70,15 @@ def _variables(source) -> dict:
     return model_variables(source.system({}, None))
 
 
+def chosen_fmus(args):
+    """The plant and controller FMUs of the built-in system: the FMI 3.0 editions with --fmi3, --plant-me,
+    --controller-me, unless --plant-fmu / --controller-fmu name others."""
+    plant = PLANT_FMU3 if args.plant_fmu == PLANT_FMU and (args.fmi3 or args.plant_me) else args.plant_fmu
+    controller = CONTROLLER_FMU3 if args.controller_fmu == CONTROLLER_FMU and (
+        args.fmi3 or args.controller_me) else args.controller_fmu
+    return plant, controller
+
+
 def build(args):
     """The source, settings and scenario values the arguments describe (SweepSpecError if they are bad)."""
     from harness.cosim.master import settable
@@ -90,10 +99,7 @@ def build(args):
         def make(values):
             return ApproachAndTouchSystemSource(loaded, values, label=str(args.ssp), strategy=args.strategy)
     else:
-        plant = PLANT_FMU3 if args.plant_fmu == PLANT_FMU and (args.fmi3 or args.plant_me) else args.plant_fmu
-        controller = CONTROLLER_FMU3 if args.controller_fmu == CONTROLLER_FMU and (
-            args.fmi3 or args.controller_me) else args.controller_fmu
-        args.plant_fmu, args.controller_fmu = plant, controller  # (the inputs no output may be)
+        plant, controller = chosen_fmus(args)
 
         def make(values):
             return ApproachAndTouchSource(4 if args.strategy is None else args.strategy, values, str(plant),
@@ -141,8 +147,9 @@ def run_sweep_cli(args, parser) -> int:
         return (source, settings, values, contact_outcomes,
                 lambda result, path: draw_map(result, path, title, units, settings.stop_time), summary)
 
-    inputs = [(args.ssp, "--ssp")] if args.ssp is not None else [(args.plant_fmu, "--plant-fmu"),
-                                                                (args.controller_fmu, "--controller-fmu")]
+    plant, controller = chosen_fmus(args)
+    inputs = [(args.ssp, "--ssp")] if args.ssp is not None else [(plant, "--plant-fmu"),
+                                                                (controller, "--controller-fmu")]
     try:
         return run_sweep(args, parser, prepare, inputs)
     finally:

@@ -237,6 +237,24 @@ def test_bad_input_is_one_line_and_exit_2_before_anything_is_written(tmp_path, c
     assert time.monotonic() - started < 60
 
 
+@pytest.mark.parametrize("edition", ["--fmi3", "--plant-me"])
+def test_the_fmi3_plant_a_sweep_runs_is_no_output(tmp_path, monkeypatch, capsys, edition):
+    """With --fmi3 (or --plant-me) the sweep runs dist/fmi3/ContactPlant.fmu: --output at that file is refused
+    before anything is written (main compared the outputs with dist/ContactPlant.fmu, the FMU it does not run).
+    The FMI 3.0 plant here is a copy, so that a regression cannot truncate dist/."""
+    import harness.sweep_cli
+    from harness.__main__ import main
+
+    plant = Path(shutil.copy(ROOT / "dist" / "fmi3" / "ContactPlant.fmu", tmp_path / "ContactPlant.fmu"))
+    content = plant.read_bytes()
+    monkeypatch.setattr(harness.sweep_cli, "PLANT_FMU3", plant)
+    with pytest.raises(SystemExit) as ended:
+        main(["sweep", edition, "--vary", "plant.k", "99,100", "--output", str(plant), *QUICK])
+    assert ended.value.code == 2
+    assert "--output and --plant-fmu are the same file" in capsys.readouterr().err
+    assert plant.read_bytes() == content
+
+
 def test_mkdir_creates_the_output_folder(tmp_path):
     table = tmp_path / "new" / "deeper" / "t.csv"
     done = cli("--vary", "plant.k", "99.9,100", "--output", table, "--mkdir", *QUICK, cwd=tmp_path)
