@@ -179,7 +179,10 @@ def test_cli_interrupted_then_resumed_runs_each_scenario_once(tmp_path):
             "--workers", "1", "--chunk-size", "1", "--stop-time", "1"]
     count = 8
     env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
-    running = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Ctrl-C as in a terminal: a suite started in the background (`pytest &` in a script) inherits SIGINT
+    # ignored, and so would the sweep (Python then installs no KeyboardInterrupt handler; the sweep ran to its end)
+    running = subprocess.Popen(args, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     partial = tmp_path / "long.incomplete.csv"  # the table until the sweep is done
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and (not partial.exists() or len(partial.read_text().splitlines()) < 3):
