@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import random
@@ -22,6 +23,7 @@ import numpy as np
 import pytest
 from fmu_runner import SlaveRunner
 from scipy.linalg import expm
+from scipy.optimize import minimize_scalar
 
 from harness import reference
 from harness.design import design
@@ -110,9 +112,13 @@ def changes_of(d):
 # --- zero bounds: the paper -----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("params", [PAPER, OTHER], ids=["paper", "other"])
+ZETA_055 = {"m": 1.0, "k": 100.0, "c": 11.0, "Fd": 5.0, "Qm": 10.0}  # the paper's 3 steps lifts off, no 4 steps
+
+
+@pytest.mark.parametrize("params", [PAPER, OTHER, ZETA_055], ids=["paper", "other", "zeta-0.55"])
 @pytest.mark.parametrize("strategy", [1, 2, 3, 4])
 def test_zero_bounds_give_the_papers_design(params, strategy):
+    """Also where the paper's design is refused: with no bounds there is no slower family member to fall back on."""
     paper = design(strategy, **params)
     d = robust.robust_design(strategy, **params)
     assert (d.v_approach, d.switch_times, d.levels, d.feasible) == (paper.v_approach, paper.switch_times,
@@ -349,6 +355,65 @@ def test_a_family_whose_slowest_schedule_lifts_off_is_refused(strategy, slowest)
     assert in_the_box(w, uncertainty) and {abs(w.e_m), abs(w.e_k), abs(w.e_c)} == {0.3}
     slowest_schedule = at_speed(d, PAPER, v_slowest, uncertainty)
     assert held_minimum(slowest_schedule, PAPER, w) == pytest.approx(d.margin, abs=1e-9) and d.margin < -0.5
+
+
+def test_the_papers_one_step_that_lifts_off_names_the_plant_and_the_delay():
+    """1 step has no family to slow down: with +-50 % and 50 ms the paper's schedule is refused, naming the light,
+    stiff, lightly damped plant with Fd 50 ms late, where the held force goes lowest; that plant bounces."""
+    uncertainty = robust.Uncertainty(0.5, 0.5, 0.5, 0.05)
+    d = robust.robust_design(1, **PAPER, uncertainty=uncertainty)
+    paper = design(1, **PAPER)
+    assert not d.feasible and (d.v_approach, d.switch_times) == (paper.v_approach, paper.switch_times)
+    assert d.worst == robust.Scenario(-0.5, 0.5, -0.5, (0.05,))
+    assert d.reason == (f"at v_a = 0.579643 m/s the 1-step schedule lifts off (Fc down to {d.margin:.6g} N) for the "
+                        "plant m, k, c x (0.5, 1.5, 0.5) with the force changes late by (0.05) s")
+    assert d.margin == pytest.approx(held_minimum(d, PAPER, d.worst), abs=1e-9) and d.margin < -1.0
+    assert plant_run(d, PAPER, -0.5, 0.5, -0.5, (0.05,))[0] >= 2
+
+
+@pytest.mark.parametrize("strategy", [1, 2, 3, 4])
+def test_zero_bounds_report_the_papers_minimum_contact_force(strategy):
+    """With no uncertainty the box is the model itself: the margin is the smallest contact force of the paper's
+    schedule on it (plant physics, bumper held), reached in the model's scenario; the 4 steps grazes (0 N)."""
+    d = robust.robust_design(strategy, **PAPER)
+    model_scenario = robust.Scenario(0.0, 0.0, 0.0, (0.0,) * changes_of(d))
+    assert d.worst == model_scenario
+    assert d.margin == pytest.approx(held_minimum(d, PAPER, model_scenario), abs=1e-9)
+    assert (abs(d.margin) < 1e-9) if strategy == 4 else (d.margin > 1.0)
+
+
+def test_an_interior_worst_delay_is_found_to_the_bottom_of_its_dip():
+    """Where the worst delay of the 3-step design's last change lies inside [0, Lambda] (CASES["interior-worst"]),
+    the force has a sharp dip in that delay: an independent search (every vertex of the other coordinates, a
+    grid of the delay, then scipy's bounded minimisation around its lowest point, on the plant's physics) finds
+    nothing below the design's margin, which is >= 0 (one impact there), and 1e-6 faster dips below zero.
+    (The golden-section search once stopped after 10 steps, 5e-7 s off a dip of 900 N/s: margin +1.7e-4 N
+    reported where the plant reaches -2.6e-4 N and bounces.)"""
+    model, bounds, _ = CASES["interior-worst"]
+    uncertainty = robust.Uncertainty(*bounds)
+    d = robust.robust_design(3, **model, uncertainty=uncertainty)
+    assert d.feasible, d.reason
+    assert 0.1 * uncertainty.max_delay < d.worst.delays[2] < 0.99 * uncertainty.max_delay
+
+    def lowest(schedule):
+        found = []
+        for e_m, e_c, d1, d2 in itertools.product((-bounds[0], bounds[0]), (-bounds[2], bounds[2]),
+                                                  (0.0, bounds[3]), (0.0, bounds[3])):
+            def force(last, e_m=e_m, e_c=e_c, d1=d1, d2=d2):
+                return held_minimum(schedule, model, robust.Scenario(e_m, 0.0, e_c, (d1, d2, last)))
+
+            grid = np.linspace(0.0, bounds[3], 41)
+            i = int(np.argmin([force(x) for x in grid]))
+            best = minimize_scalar(force, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, 40)]), method="bounded",
+                                   options={"xatol": 1e-13})
+            found.append((min(best.fun, force(grid[i])), robust.Scenario(e_m, 0.0, e_c, (d1, d2, best.x))))
+        return min(found, key=lambda item: item[0])
+
+    force, where = lowest(d)
+    assert force >= d.margin - 1e-9 and d.margin >= 0.0
+    assert force == pytest.approx(d.margin, abs=1e-6)
+    assert plant_run(d, model, where.e_m, where.e_k, where.e_c, where.delays, stop=8.0)[0] == 1
+    assert lowest(at_speed(d, model, d.v_approach * (1 + 1e-6), uncertainty))[0] < -1e-9
 
 
 def test_switch_times_by_name(target_designs):

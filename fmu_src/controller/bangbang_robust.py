@@ -63,6 +63,7 @@ _FORCE_RTOL = 1e-12  # worst-case contact force counted as zero, relative to Qm 
 _VELOCITY_RTOL = 1e-10  # bisection stops at this relative width of v_a
 _FULL_SEARCH_VELOCITY_RTOL = 1e-7  # the same where every step is a full worst-case search (an interior one)
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+_SEARCH_XTOL = 1e-12  # golden-section search of the worst case stops at this part of a parameter's range
 
 
 @dataclass(frozen=True)
@@ -432,7 +433,7 @@ def _interior_search(evaluate, start: Scenario, start_force: float, uncertainty:
         a, b = grid[max(i - 1, 0)], grid[min(i + 1, 6)]
         x1, x2 = b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
         f1, f2 = along(x1), along(x2)
-        for _ in range(10):
+        while b - a > _SEARCH_XTOL * (hi - lo):  # to the end: at a kink of Fc a coarse bracket misses the dip
             if f1 < f2:
                 b, x2, f2 = x2, x1, f1
                 x1 = b - _GOLDEN * (b - a)
@@ -483,9 +484,12 @@ def robust_design(strategy: int, m: float, k: float, c: float, Fd: float, Qm: fl
     def result(v_a, schedule, feasible, reason, margin=math.nan, worst=None):
         return RobustDesign(strategy, v_a, schedule, levels, feasible, reason, margin, worst, uncertainty)
 
-    if uncertainty.is_zero:
-        return result(paper.v_approach, paper.switch_times, paper.feasible, paper.reason,
-                      0.0 if paper.feasible else math.nan)
+    if uncertainty.is_zero:  # the box is the model: its minimum contact force, with no change late
+        if not paper.feasible:
+            return result(paper.v_approach, paper.switch_times, False, paper.reason)
+        model_scenario = Scenario(0.0, 0.0, 0.0, (0.0,) * change_count(levels))
+        force = scenario_force((levels, paper.switch_times), paper.v_approach, (m, k, c), model_scenario)
+        return result(paper.v_approach, paper.switch_times, True, None, force, model_scenario)
     zeta_worst = c * (1 + uncertainty.c) / (2.0 * math.sqrt(k * (1 - uncertainty.k) * m * (1 - uncertainty.m)))
     if zeta_worst >= 1.0:
         return result(math.nan, (), False,
