@@ -91,7 +91,7 @@ static fmi2Status model_step(Model *m, double t, double h) {
     refusal = ('if (!m->entered && #Kind[0] == \'R\' && vr[k] == 0) { log_message(m, fmi2Error, "logStatusError", '
                '"u is an input: set it in initialization mode or later"); return fmi2Error; } ')
     strict_frame = (
-        frame.replace("    int model_exchange;\n} Model;", "    int model_exchange;\n    int entered;\n} Model;")
+        frame.replace("    int model_exchange;\n", "    int model_exchange;\n    int entered;\n")
         .replace("fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }",
                  "fmi2Status fmi2EnterInitializationMode(fmi2Component c) { ((Model *)c)->entered = 1; "
                  "return fmi2OK; }")
