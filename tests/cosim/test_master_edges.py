@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import re
+import time
 
 import numpy as np
 import pytest
@@ -41,6 +42,7 @@ def own_fmus(tmp_path_factory, c_fmus):
       or infinity;
     * ``UnsureCounter`` — the counter whose fmi2GetBooleanStatus(fmi2Terminated) fails (as PythonFMU's does);
     * ``WarningStair`` — the stair whose fmi2GetRealStatus(fmi2LastSuccessfulTime) gives the time with fmi2Warning;
+    * ``StubbornRamp`` — the ramp whose fmi2Terminate fails (with a log message);
     * ``ErringCounter`` — the counter ending the simulation at its limit (fmi2Discard, fmi2Terminated true) with
       an error in its log (fmi2Error) instead of the counter's discard message;
     * ``Soon`` — the ramp announcing a time event 1e-4 s ahead, always (y = time + 1e-4);
@@ -109,6 +111,11 @@ static fmi2Status model_step(Model *m, double t, double h) {
     warning_stair = (SOURCES / "Stair.c").read_text().replace('#include "fmu_frame.c"', frame.replace(
         "    *value = ((Model *)c)->v.time;\n    return fmi2OK;",
         "    *value = ((Model *)c)->v.time;\n    return fmi2Warning;"))
+    stubborn = (SOURCES / "Ramp.c").read_text().replace('#include "fmu_frame.c"', frame.replace(
+        "fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }",
+        'fmi2Status fmi2Terminate(fmi2Component c) {\n    log_message((Model *)c, fmi2Error, "logStatusError", '
+        '"this FMU cannot terminate");\n    return fmi2Error;\n}'))
+    assert "cannot terminate" in stubborn
     soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
     return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
             "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
@@ -116,6 +123,7 @@ static fmi2Status model_step(Model *m, double t, double h) {
             **{name: build(name, dest, code=code, like="Counter") for name, code in reporting.items()},
             "UnsureCounter": build("UnsureCounter", dest, code=unsure, like="Counter"),
             "WarningStair": build("WarningStair", dest, code=warning_stair, like="Stair"),
+            "StubbornRamp": build("StubbornRamp", dest, code=stubborn, variables=MODELS["Ramp"]),
             "ErringCounter": build("ErringCounter", dest, code=erring, like="Counter"),
             "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
             "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
@@ -195,9 +203,12 @@ def test_profiling_counts_the_fmu_calls_of_the_stepping_loop_only(c_fmus, steps)
     """The gain (its input unconnected): the first exchange reads y, then each step is a doStep and a read of y;
     setting its start value k, initialization and reading k after it are not counted."""
     system = System([Instance("gain", c_fmus["Gain"], {"k": 3.0})])
+    began = time.perf_counter()
     result = Master(system, step=0.1, profile=True).simulate(0.0, steps * 0.1)
+    elapsed = time.perf_counter() - began
     assert result.statistics.fmu_calls == {"gain": 1 + 2 * steps} and result.parameters == {"gain.k": 3.0}
-    assert result.statistics.do_step_calls == {"gain": steps} and result.statistics.fmu_seconds["gain"] > 0.0
+    assert result.statistics.do_step_calls == {"gain": steps}
+    assert 0.0 < result.statistics.fmu_seconds["gain"] < elapsed  # inside the run's own time
 
 
 def test_what_cannot_be_a_time_event_source_or_an_indicator_is_refused_with_what_can(c_fmus):
@@ -522,3 +533,11 @@ def test_a_misspelt_name_gets_at_most_four_close_names(c_fmus):
         Master(System([Instance("types", c_fmus["AllTypes"], {"x_in": 1.0})]), step=0.1).simulate(0.0, 0.1)
     named = str(caught.value).split("close names: ")[1].split(", ")
     assert len(named) == 4 and set(named) < {"r_in", "i_in", "e_in", "b_in", "s_in"}
+
+
+def test_an_fmu_whose_terminate_fails_still_gives_the_complete_result(own_fmus):
+    """fmi2Terminate after the last step fails: every row is there and the result is complete (the instance's reset
+    decides whether it can be used again); the failure is in the FMU log of the result."""
+    result = Master(System([Instance("ramp", own_fmus["StubbornRamp"])]), step=0.1).simulate(0.0, 0.3)
+    assert result.complete and list(result.values["ramp.y"]) == pytest.approx([0.0, 0.1, 0.2, 0.3], abs=1e-15)
+    assert [m.message for m in result.messages if m.status == 3] == ["this FMU cannot terminate"]
