@@ -43,6 +43,7 @@ def own_fmus(tmp_path_factory, c_fmus):
     * ``UnsureCounter`` — the counter whose fmi2GetBooleanStatus(fmi2Terminated) fails (as PythonFMU's does);
     * ``WarningStair`` — the stair whose fmi2GetRealStatus(fmi2LastSuccessfulTime) gives the time with fmi2Warning;
     * ``StubbornRamp`` — the ramp whose fmi2Terminate fails (with a log message);
+    * ``RefusingRamp`` — the ramp whose fmi2Instantiate logs an error and returns NULL;
     * ``ErringCounter`` — the counter ending the simulation at its limit (fmi2Discard, fmi2Terminated true) with
       an error in its log (fmi2Error) instead of the counter's discard message;
     * ``Soon`` — the ramp announcing a time event 1e-4 s ahead, always (y = time + 1e-4);
@@ -116,6 +117,12 @@ static fmi2Status model_step(Model *m, double t, double h) {
         'fmi2Status fmi2Terminate(fmi2Component c) {\n    log_message((Model *)c, fmi2Error, "logStatusError", '
         '"this FMU cannot terminate");\n    return fmi2Error;\n}'))
     assert "cannot terminate" in stubborn
+    refusing = (SOURCES / "Ramp.c").read_text().replace('#include "fmu_frame.c"', frame.replace(
+        "    m = calloc(1, sizeof(Model));\n",
+        "    callbacks->logger(callbacks->componentEnvironment, name, fmi2Error, \"logStatusError\",\n"
+        '                      "no licence here");\n'
+        "    return NULL;\n    m = calloc(1, sizeof(Model));\n"))
+    assert "no licence here" in refusing
     soon = (SOURCES / "Ramp.c").read_text().replace("m->v.r[0] = m->v.time;", "m->v.r[0] = m->v.time + 1e-4;")
     return {"LyingRamp": build("LyingRamp", dest, code=ramp, variables=MODELS["Ramp"]),
             "Soon": build("Soon", dest, code=soon, variables=MODELS["Ramp"]),
@@ -124,6 +131,7 @@ static fmi2Status model_step(Model *m, double t, double h) {
             "UnsureCounter": build("UnsureCounter", dest, code=unsure, like="Counter"),
             "WarningStair": build("WarningStair", dest, code=warning_stair, like="Stair"),
             "StubbornRamp": build("StubbornRamp", dest, code=stubborn, variables=MODELS["Ramp"]),
+            "RefusingRamp": build("RefusingRamp", dest, code=refusing, variables=MODELS["Ramp"]),
             "ErringCounter": build("ErringCounter", dest, code=erring, like="Counter"),
             "ForgetfulRamp": build("ForgetfulRamp", dest, code=forgetful, variables=MODELS["Ramp"]),
             "FussyRamp": build("FussyRamp", dest, code=fussy, variables=MODELS["Ramp"]),
@@ -541,3 +549,10 @@ def test_an_fmu_whose_terminate_fails_still_gives_the_complete_result(own_fmus):
     result = Master(System([Instance("ramp", own_fmus["StubbornRamp"])]), step=0.1).simulate(0.0, 0.3)
     assert result.complete and list(result.values["ramp.y"]) == pytest.approx([0.0, 0.1, 0.2, 0.3], abs=1e-15)
     assert [m.message for m in result.messages if m.status == 3] == ["this FMU cannot terminate"]
+
+
+def test_an_fmu_that_refuses_to_be_instantiated_is_named_with_what_it_logged(own_fmus):
+    path = own_fmus["RefusingRamp"]
+    with pytest.raises(MasterError, match=rf"^instance 'ramp': cannot load {re.escape(repr(str(path)))}: .*; FMU log: "
+                                          r".*no licence here"):
+        Master(System([Instance("ramp", path)]), step=0.1).simulate(0.0, 0.3)
