@@ -122,6 +122,10 @@ TESTS = {
     "harness/cosim/instances/model_exchange.py": (ME_FAST, ME),
     "harness/cosim/instances/integrators.py": (ME_FAST, ME),
     "harness/cosim/instances/fmi3_*.py": (FMI3_FAST, FMI3),
+    # what an instance does when it is closed decides whether the next run can reuse it
+    "harness/cosim/instances/base.py": (MASTER_FAST, [*MASTER, *(f"tests/cosim/test_reuse.py::{name}" for name in (
+        "test_a_reset_that_reproduces_a_fresh_instance_is_checked_once_and_reused",
+        "test_an_instance_that_failed_is_not_handed_out_in_its_failed_state"))]),
     "harness/cosim/instances/*.py": (MASTER_FAST, MASTER),
     "harness/cosim/*.py": (["tests/cosim/test_master_events.py"],
                            ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py",
