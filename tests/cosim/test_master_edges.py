@@ -556,3 +556,13 @@ def test_an_fmu_that_refuses_to_be_instantiated_is_named_with_what_it_logged(own
     with pytest.raises(MasterError, match=rf"^instance 'ramp': cannot load {re.escape(repr(str(path)))}: .*; FMU log: "
                                           r".*no licence here"):
         Master(System([Instance("ramp", path)]), step=0.1).simulate(0.0, 0.3)
+
+
+def test_an_fmu_that_may_return_early_gives_one_row_per_grid_point_until_it_does(c_fmus3):
+    """The FMI 3.0 ball (mightReturnEarlyFromDoStep) falls from 1 m: its first bounce is at 0.45 s, so a run to
+    0.3 s has no event, and the rows are the four grid points, each once, with the free fall's height."""
+    result = Master(System([Instance("ball", c_fmus3["BouncingBall3"])]), step=0.1).simulate(0.0, 0.3)
+    assert list(result.values["time"]) == pytest.approx([0.0, 0.1, 0.2, 0.3], abs=1e-15)
+    assert list(result.values["ball.h"]) == pytest.approx([1.0 - 0.5 * G * t * t for t in (0.0, 0.1, 0.2, 0.3)],
+                                                          abs=1e-6)
+    assert result.statistics.events == []
