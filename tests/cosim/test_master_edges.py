@@ -3,8 +3,10 @@ and event paths of mixed systems (found by mutation testing: ``mutation/run.py h
 
 from __future__ import annotations
 
+import inspect
 import math
 import re
+import sys
 import time
 
 import numpy as np
@@ -566,3 +568,17 @@ def test_an_fmu_that_may_return_early_gives_one_row_per_grid_point_until_it_does
     assert list(result.values["ball.h"]) == pytest.approx([1.0 - 0.5 * G * t * t for t in (0.0, 0.1, 0.2, 0.3)],
                                                           abs=1e-6)
     assert result.statistics.events == []
+
+
+def test_profiled_runs_of_one_reused_instance_do_not_pile_up_timing_wrappers(c_fmus):
+    """A profiled run wraps the FMU calls it times and takes the wrappers off when it closes the instance: 300 profiled
+    runs of one reused instance each count the same calls.  (Wrappers left on the instance would nest one call
+    deeper per run: with the recursion limit 200 frames above this test, a run before the 200th would fail.)"""
+    system = System([Instance("ramp", c_fmus["Ramp"])])
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(len(inspect.stack(0)) + 200)
+    try:
+        counts = [Master(system, step=0.5, profile=True).simulate(0.0, 0.5).statistics.fmu_calls for _ in range(300)]
+    finally:
+        sys.setrecursionlimit(limit)
+    assert counts == [{"ramp": 3}] * 300
