@@ -582,3 +582,18 @@ def test_profiled_runs_of_one_reused_instance_do_not_pile_up_timing_wrappers(c_f
     finally:
         sys.setrecursionlimit(limit)
     assert counts == [{"ramp": 3}] * 300
+
+
+def test_a_time_event_a_few_ulps_before_a_grid_point_is_taken_at_the_grid_point(c_fmus):
+    """The gain announces a time event (y = k u) ten ulps before the third grid point 3 * 0.1 (within the 8 ulps of 1
+    that two instants may differ by): the step is not cut, the event is at the grid point, recorded there twice (the
+    value held over the step, then the one after)."""
+    grid = 3 * 0.1
+    when = grid
+    for _ in range(10):
+        when = math.nextafter(when, 0.0)
+    system = System([Instance("clock", c_fmus["Gain"], {"u": 1.0, "k": when})], time_events=["clock.y"])
+    result = Master(system, step=0.1).simulate(0.0, 0.5)
+    assert [(e.time, e.indicator, e.kind) for e in result.statistics.events] == [(grid, "clock.y", "time")]
+    assert list(result.values["time"]) == [0.0, 0.1, 0.2, grid, grid, 4 * 0.1, 5 * 0.1]
+    assert result.statistics.steps == 5
