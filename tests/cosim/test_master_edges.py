@@ -597,3 +597,39 @@ def test_a_time_event_a_few_ulps_before_a_grid_point_is_taken_at_the_grid_point(
     assert [(e.time, e.indicator, e.kind) for e in result.statistics.events] == [(grid, "clock.y", "time")]
     assert list(result.values["time"]) == [0.0, 0.1, 0.2, grid, grid, 4 * 0.1, 5 * 0.1]
     assert result.statistics.steps == 5
+
+
+def test_two_fmus_that_stop_at_events_of_their_own_and_disagree_are_refused_naming_both_instants(
+        c_fmus3, tmp_path, monkeypatch):
+    """'a' (FMI 3.0) returns early halfway through any step shorter than 0.06 s and takes longer ones whole; the ball
+    'b' returns early at its first bounce, 0.4515 s, in the step from 0.4 s.  'a' took that step whole, is set back
+    and stepped to the bounce, 0.0515 s, and now stops halfway, at 0.4258 s: the two disagree, and the run says so."""
+    import dataclasses
+
+    import c_fmus3 as builder3
+
+    counter = (builder3.SOURCES / "Counter3.c").read_text()
+    source = counter[:counter.index("static fmi3Status model_step")] + """
+static fmi3Status model_step(Instance *m, double end, Step *s) {
+    Variables *v = &m->s.v;
+    if (MIGHT_RETURN_EARLY && m->early_return_allowed && end - v->time < 0.06) {
+        v->time += 0.5 * (end - v->time);
+        s->early_return = 1;
+        return fmi3OK;
+    }
+    v->time = end;
+    return fmi3OK;
+}
+"""
+    (tmp_path / "Skittish3.c").write_text(source)
+    monkeypatch.setitem(builder3.MODELS, "Skittish3", dataclasses.replace(
+        builder3.MODELS["Counter3"], source=str(tmp_path / "Skittish3"), might_return_early=True))
+    skittish = builder3.build("Skittish3", tmp_path)
+    bounce = bounce_times(1.0)[0]
+    system = System([Instance("a", skittish), Instance("b", c_fmus3["BouncingBall3"])])
+    with pytest.raises(MasterError, match=r"^instances 'a' and 'b' stop at events of their own that disagree: "
+                                          r"(\S+) and (\S+) s$") as caught:
+        Master(system, step=0.1).simulate(0.0, 1.0)
+    stopped_a, stopped_b = (float(x) for x in re.match(r".*disagree: (\S+) and (\S+) s$", str(caught.value)).groups())
+    assert stopped_b == pytest.approx(bounce, abs=1e-12) and stopped_a == pytest.approx(0.4 + (bounce - 0.4) / 2,
+                                                                                         abs=1e-12)
