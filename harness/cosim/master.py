@@ -727,6 +727,9 @@ class Master(Watchdog):
                                       f"doStep(t={t!r}, h={size!r}): asynchronous steps (canRunAsynchronuously) "
                                       "are not supported by this master") from None
                 raise self._failure(slave, f"doStep(t={t!r}, h={size!r})", error) from None
+            except InstanceError as error:  # a Model Exchange instance's solver that could not advance
+                raise MasterError(f"instance {slave.name!r} ({slave.path.name}) failed in doStep(t={t!r}, "
+                                  f"h={size!r}): {error}") from None
             except SimulationEnded as ended:
                 self._end_others(t, slave, done, ended.time, ended.how)
             if reached is not None and reached - t < size:

@@ -184,3 +184,15 @@ def test_the_model_exchange_ball_bounces_as_an_event_of_its_indicator_h(c_fmus3)
     assert [(e.indicator, e.direction, e.kind) for e in events] == [("ball.h", -1, "state")] * len(bounces) == \
         [("ball.h", -1, "state")] * 2
     assert [e.time for e in events] == pytest.approx(bounces, abs=1e-8)
+
+
+def test_a_solver_that_cannot_advance_stops_the_run_naming_the_instance_and_keeping_the_result(c_fmus):
+    """CVODE refuses a relative tolerance of 1e-300 at its first step: a MasterError naming the instance, the
+    step and CVODE's reason, with the rows recorded before it (once a bare InstanceError without them)."""
+    system = System([Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE)])
+    with pytest.raises(MasterError, match=r"^instance 'ball' \(BouncingBall\.fmu\) failed in doStep\(t=0\.0, h=0\.1\): "
+                                          r"CVODE could not advance from t = 0\.0 to 0\.1 s \(flag -2\): At t = 0, "
+                                          r"too much accuracy requested") as caught:
+        Master(system, step=0.1, integrator=IntegratorOptions("cvode", 1e-300)).simulate(0.0, 1.0)
+    assert list(caught.value.result.values["time"]) == [0.0]
+    assert caught.value.result.values["ball.h"][0] == 1.0
