@@ -196,3 +196,18 @@ def test_a_solver_that_cannot_advance_stops_the_run_naming_the_instance_and_keep
         Master(system, step=0.1, integrator=IntegratorOptions("cvode", 1e-300)).simulate(0.0, 1.0)
     assert list(caught.value.result.values["time"]) == [0.0]
     assert caught.value.result.values["ball.h"][0] == 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="known bug: an indicator exactly 0 at a communication point that then "
+                                       "leaves z <= 0 is never reported (CVODE and the scipy integrator both skip "
+                                       "a root at the start of a step)")
+@pytest.mark.parametrize("method", ["cvode", "scipy"])
+def test_a_state_event_on_a_communication_point_is_located(me_fmus, method):
+    """The alarm's indicator t - 0.5 is exactly 0 at the communication point 0.5 and positive after it: the
+    event is at 0.5 (FMI 3.0, 3.1.1: the indicator leaves the domain z <= 0 there)."""
+    system = System([Instance("alarm", me_fmus["Alarm"], {"t_alarm": 0.5})])
+    result = Master(system, step=0.25, integrator=IntegratorOptions(method)).simulate(0.0, 1.0)
+    assert [(e.indicator, e.direction, e.kind) for e in result.statistics.events] == [
+        ("alarm.event_indicator[0]", 1, "state")]
+    assert result.statistics.events[0].time == pytest.approx(0.5, abs=1e-9)
+    assert result.values["alarm.rung"][-1] and result.values["alarm.t_rung"][-1] == pytest.approx(0.5, abs=1e-9)
