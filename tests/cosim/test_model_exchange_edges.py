@@ -211,3 +211,14 @@ def test_a_state_event_on_a_communication_point_is_located(me_fmus, method):
         ("alarm.event_indicator[0]", 1, "state")]
     assert result.statistics.events[0].time == pytest.approx(0.5, abs=1e-9)
     assert result.values["alarm.rung"][-1] and result.values["alarm.t_rung"][-1] == pytest.approx(0.5, abs=1e-9)
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 1.0, -1e-6, float("nan"), float("inf")])
+def test_a_relative_tolerance_outside_0_to_1_is_refused_naming_it(tolerance):
+    with pytest.raises(ValueError, match=rf"^relative_tolerance = {tolerance!r}; allowed: a number between 0 and 1$"):
+        IntegratorOptions("cvode", tolerance)
+
+
+def test_a_relative_tolerance_just_inside_0_to_1_is_taken():
+    assert IntegratorOptions("cvode", 5e-324).relative_tolerance == 5e-324
+    assert IntegratorOptions("scipy", 0.9999999999999999).relative_tolerance == 0.9999999999999999
