@@ -184,3 +184,41 @@ def test_the_model_exchange_ball_bounces_as_an_event_of_its_indicator_h(c_fmus3)
     assert [(e.indicator, e.direction, e.kind) for e in events] == [("ball.h", -1, "state")] * len(bounces) == \
         [("ball.h", -1, "state")] * 2
     assert [e.time for e in events] == pytest.approx(bounces, abs=1e-8)
+
+
+def test_a_solver_that_cannot_advance_stops_the_run_naming_the_instance_and_keeping_the_result(c_fmus):
+    """CVODE refuses a relative tolerance of 1e-300 at its first step: a MasterError naming the instance, the
+    step and CVODE's reason, with the rows recorded before it (once a bare InstanceError without them)."""
+    system = System([Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE)])
+    with pytest.raises(MasterError, match=r"^instance 'ball' \(BouncingBall\.fmu\) failed in doStep\(t=0\.0, h=0\.1\): "
+                                          r"CVODE could not advance from t = 0\.0 to 0\.1 s \(flag -2\): At t = 0, "
+                                          r"too much accuracy requested") as caught:
+        Master(system, step=0.1, integrator=IntegratorOptions("cvode", 1e-300)).simulate(0.0, 1.0)
+    assert list(caught.value.result.values["time"]) == [0.0]
+    assert caught.value.result.values["ball.h"][0] == 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="known bug: an indicator exactly 0 at a communication point that then "
+                                       "leaves z <= 0 is never reported (CVODE and the scipy integrator both skip "
+                                       "a root at the start of a step)")
+@pytest.mark.parametrize("method", ["cvode", "scipy"])
+def test_a_state_event_on_a_communication_point_is_located(me_fmus, method):
+    """The alarm's indicator t - 0.5 is exactly 0 at the communication point 0.5 and positive after it: the
+    event is at 0.5 (FMI 3.0, 3.1.1: the indicator leaves the domain z <= 0 there)."""
+    system = System([Instance("alarm", me_fmus["Alarm"], {"t_alarm": 0.5})])
+    result = Master(system, step=0.25, integrator=IntegratorOptions(method)).simulate(0.0, 1.0)
+    assert [(e.indicator, e.direction, e.kind) for e in result.statistics.events] == [
+        ("alarm.event_indicator[0]", 1, "state")]
+    assert result.statistics.events[0].time == pytest.approx(0.5, abs=1e-9)
+    assert result.values["alarm.rung"][-1] and result.values["alarm.t_rung"][-1] == pytest.approx(0.5, abs=1e-9)
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 1.0, -1e-6, float("nan"), float("inf")])
+def test_a_relative_tolerance_outside_0_to_1_is_refused_naming_it(tolerance):
+    with pytest.raises(ValueError, match=rf"^relative_tolerance = {tolerance!r}; allowed: a number between 0 and 1$"):
+        IntegratorOptions("cvode", tolerance)
+
+
+def test_a_relative_tolerance_just_inside_0_to_1_is_taken():
+    assert IntegratorOptions("cvode", 5e-324).relative_tolerance == 5e-324
+    assert IntegratorOptions("scipy", 0.9999999999999999).relative_tolerance == 0.9999999999999999
