@@ -1,5 +1,6 @@
 """harness.cosim.archive: untrusted zip archives, crafted here in tmp_path."""
 
+import math
 import stat
 import struct
 import zipfile
@@ -263,3 +264,250 @@ def test_the_masters_loader_reads_an_extracted_description_only_within_the_limit
             Master(System([Instance("plant", root / "dist" / "ContactPlant.fmu")]), step=0.1).simulate(0.0, 0.1)
     finally:
         fmu_cache.clear()
+
+
+# --- issue 25: the survivors of the mutation round (each limit at its boundary, each refusal's message) ------
+
+def _set_flag_bits(path, name: bytes, bits: int):
+    """Set the general-purpose flag bits of member ``name`` in the local and the central header."""
+    data = bytearray(path.read_bytes())
+    for signature, flag_at, name_at, length_at in ((b"PK\x03\x04", 6, 30, 26), (b"PK\x01\x02", 8, 46, 28)):
+        at = data.find(signature)
+        while at >= 0:
+            length = struct.unpack_from("<H", data, at + length_at)[0]
+            if data[at + name_at:at + name_at + length] == name:
+                struct.pack_into("<H", data, at + flag_at, bits)
+            at = data.find(signature, at + 4)
+    path.write_bytes(bytes(data))
+
+
+def test_an_encrypted_member_is_refused(tmp_path):
+    archive = make_zip(tmp_path / "a.zip", [("plain.txt", b"a"), ("secret.txt", b"b")])
+    _set_flag_bits(archive, b"secret.txt", 0x1)
+    with pytest.raises(ArchiveError, match=r"a.zip: member 'secret.txt': is encrypted$"):
+        SafeArchive(archive)
+
+
+def test_the_member_count_and_the_sizes_are_allowed_up_to_their_limits(tmp_path):
+    archive = make_zip(tmp_path / "a.zip", [(f"f{i}.bin", bytes(1000)) for i in range(5)], zipfile.ZIP_STORED)
+    with SafeArchive(archive, Limits(members=5, total_bytes=5000, member_bytes=1000)) as opened:
+        assert sum(len(opened.read(name)) for name in opened.names) == 5000
+    with pytest.raises(ArchiveError, match=r"member 'f0.bin': 1000 bytes uncompressed, above the limit of 999 "
+                                           r"bytes per member"):
+        SafeArchive(archive, Limits(member_bytes=999))
+    with pytest.raises(ArchiveError, match=r"member 'f4.bin': the members add up to more than the limit of 4999 "
+                                           r"bytes in total \(raise it with HARNESS_ARCHIVE_MAX_TOTAL_BYTES\)$"):
+        SafeArchive(archive, Limits(total_bytes=4999))
+    with pytest.raises(ArchiveError, match=r"a.zip: 5 members, above the limit of 4 \(raise it with "
+                                           r"HARNESS_ARCHIVE_MAX_MEMBERS\)$"):
+        SafeArchive(archive, Limits(members=4))
+
+
+def test_the_compression_ratio_is_allowed_up_to_its_limit(tmp_path):
+    """A stored member expands exactly once; a member of exactly ``ratio_from_bytes`` is not checked."""
+    stored = make_zip(tmp_path / "stored.zip", [("s.bin", bytes(1000))], zipfile.ZIP_STORED)
+    SafeArchive(stored, Limits(ratio=1.0, ratio_from_bytes=100)).close()
+    with pytest.raises(ArchiveError, match=r"stored.zip: member 's.bin': expands 1 times \(1000 -> 1000 bytes\), "
+                                           r"above the compression-ratio limit of 0.5 \(raise it with "
+                                           r"HARNESS_ARCHIVE_MAX_RATIO\)$"):
+        SafeArchive(stored, Limits(ratio=0.5, ratio_from_bytes=100))
+    zeros = make_zip(tmp_path / "zeros.zip", [("z.bin", bytes(1000))])
+    compressed = zipfile.ZipFile(zeros).getinfo("z.bin").compress_size
+    assert compressed < 50
+    SafeArchive(zeros, Limits(ratio=2.0, ratio_from_bytes=1000)).close()
+    with pytest.raises(ArchiveError, match=rf"member 'z.bin': expands {1000 / compressed:.0f} times "
+                                           rf"\({compressed} -> 1000 bytes\)"):
+        SafeArchive(zeros, Limits(ratio=2.0, ratio_from_bytes=999))
+
+
+def test_the_expansion_of_all_members_is_allowed_up_to_its_limit(tmp_path):
+    archive = make_zip(tmp_path / "a.zip", [(f"f{i}.bin", bytes(900)) for i in range(10)])
+    size = archive.stat().st_size
+    ratio = 9000 / size
+    while ratio * size < 9000:
+        ratio = math.nextafter(ratio, math.inf)
+    SafeArchive(archive, Limits(ratio=ratio, ratio_from_bytes=1000)).close()
+    below = math.nextafter(ratio, 0)
+    with pytest.raises(ArchiveError, match=rf"a.zip: member 'f9.bin': the members read so far expand to 9000 bytes, "
+                                           rf"{9000 / size:.0f} times the archive's {size} bytes"):
+        SafeArchive(archive, Limits(ratio=below, ratio_from_bytes=1000))
+    SafeArchive(archive, Limits(ratio=1.0, ratio_from_bytes=9000)).close()  # the first ratio_from_bytes are free
+
+
+def test_the_runs_member_count_counts_every_archive(tmp_path):
+    from harness.cosim.archive import run_budget
+
+    first = make_zip(tmp_path / "a.zip", [(f"a{i}", b"a") for i in range(3)])
+    second = make_zip(tmp_path / "b.zip", [(f"b{i}", b"b") for i in range(2)])
+    with run_budget(Limits(members=5)) as budget:
+        SafeArchive(first).close()
+        SafeArchive(second).close()
+        assert budget.members == 5
+    with run_budget(Limits(members=4)):
+        SafeArchive(first).close()
+        with pytest.raises(ArchiveError, match=r"b.zip: 2 members bring the run's archives \(nested ones included\) "
+                                               r"to 5, above the limit of 4 \(raise it with "
+                                               r"HARNESS_ARCHIVE_MAX_MEMBERS\)$"):
+            SafeArchive(second)
+    SafeArchive(second, Limits(members=2)).close()  # outside a run, each archive has a budget of its own
+
+
+def test_the_messages_of_duplicate_and_colliding_names(tmp_path):
+    duplicate = make_zip(tmp_path / "d.zip", [("A.txt", b"x"), ("./a.txt", b"y")])
+    with pytest.raises(ArchiveError, match=r"d.zip: member './a.txt': duplicate name \(same as 'A.txt'\)$"):
+        SafeArchive(duplicate)
+    nested = make_zip(tmp_path / "n.zip", [("a/b", b"x"), ("a/b/c/d", b"y")])
+    with pytest.raises(ArchiveError, match=r"n.zip: member 'a/b/c/d': lies under 'a/b', which is a file$"):
+        SafeArchive(nested)
+    fine = make_zip(tmp_path / "f.zip", [("a/", b""), ("a/b/", b""), ("a/b/c", b"x"), ("ab", b"y")])
+    with SafeArchive(fine) as opened:
+        assert opened.names == ["a/", "a/b/", "a/b/c", "ab"]
+
+
+def test_limits_must_be_positive_and_the_environment_is_checked():
+    with pytest.raises(ValueError, match=r"Limits.members = 0; allowed: a number > 0"):
+        SafeArchive(__file__, Limits(members=0))
+    with pytest.raises(ValueError, match=r"Limits.ratio = -1.0; allowed: a number > 0"):
+        SafeArchive(__file__, Limits(ratio=-1.0))
+    assert Limits.from_environment({"HARNESS_ARCHIVE_MAX_MEMBERS": " "}) == Limits()
+    assert Limits.from_environment({"HARNESS_ARCHIVE_MAX_RATIO": "1e3"}).ratio == 1000.0
+    assert Limits.from_environment({"HARNESS_ARCHIVE_MAX_DESCRIPTION_BYTES": "7"}).description_bytes == 7
+    for bad in ("nan", "-inf", "0", "x"):
+        with pytest.raises(ArchiveError, match=rf"^HARNESS_ARCHIVE_MAX_RATIO='{bad}'; allowed: a positive number$"):
+            Limits.from_environment({"HARNESS_ARCHIVE_MAX_RATIO": bad})
+    with pytest.raises(ArchiveError, match=r"^HARNESS_ARCHIVE_MAX_TOTAL_BYTES='2.0'; allowed: a positive integer$"):
+        Limits.from_environment({"HARNESS_ARCHIVE_MAX_TOTAL_BYTES": "2.0"})
+
+
+def test_members_are_looked_up_by_their_normalised_name(tmp_path):
+    archive = make_zip(tmp_path / "a.zip", [("d/./f.txt", b"f")])
+    with SafeArchive(archive) as opened:
+        assert "d/f.txt" in opened and "./d//f.txt" in opened and "d/g.txt" not in opened
+        assert "../d/f.txt" not in opened
+        assert opened.info("./d/f.txt").filename == "d/./f.txt"
+        for missing in ("d/g.txt", "../d/f.txt"):
+            with pytest.raises(KeyError):
+                opened.info(missing)
+        assert opened.read("d//f.txt") == b"f"
+
+
+def test_a_directory_entry_that_resolves_to_the_folder_itself_is_refused(tmp_path):
+    dest = tmp_path / "out"
+    dest.mkdir()
+    (dest / "d").symlink_to(dest)
+    archive = make_zip(tmp_path / "a.zip", [("d/", b"")])
+    with pytest.raises(ArchiveError, match=r"member 'd/': would be written to '.*out/d', outside '.*out'$"):
+        extract_archive(archive, dest)
+
+
+def test_reading_more_than_the_total_is_stopped_while_reading(tmp_path, monkeypatch):
+    """A header that lies: the bytes read are counted against the archive's total, not only per member."""
+    import harness.cosim.archive
+
+    archive = make_zip(tmp_path / "liar.zip", [("big.bin", bytes(100))])
+
+    class Endless:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def read(self, n):
+            return bytes(n)
+
+    monkeypatch.setattr(zipfile.ZipFile, "open", lambda self, info: Endless())
+    monkeypatch.setattr(harness.cosim.archive, "CHUNK", 1000)
+    limits = Limits(total_bytes=5000, ratio=1e9)
+    with pytest.raises(ArchiveError, match=r"liar.zip: member 'big.bin': reading it passes the limit of 5000 bytes "
+                                           r"in total \(raise it with HARNESS_ARCHIVE_MAX_TOTAL_BYTES\)$"):
+        SafeArchive(archive, limits).read("big.bin")
+    opened = SafeArchive(archive, limits)
+    with pytest.raises(ArchiveError, match="passes the limit of 5000"):
+        opened.copy_to("big.bin", tmp_path / "out" / "big.bin", tmp_path / "out")
+    assert opened.read_bytes == 5000 + 1000 and not (tmp_path / "out" / "big.bin").exists()
+
+
+def test_a_temporary_folder_of_an_archive_is_named_so(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    dest = extract_archive(make_zip(tmp_path / "a.zip", [("a.txt", b"a")]), None)
+    assert Path(dest).name.startswith("archive-")
+
+
+def test_fmu_file_names_are_allowed_up_to_200_bytes():
+    from harness.cosim.archive import check_fmu_file_name
+
+    check_fmu_file_name("a" * 196 + ".fmu", "here")
+    check_fmu_file_name("x" * 40, "here")
+    with pytest.raises(ArchiveError, match=r"^here: the FMU file name 'a{20}\.\.\.a{12}\.fmu' is 201 bytes long; "
+                                           r"allowed: at most 200 bytes$"):
+        check_fmu_file_name("a" * 197 + ".fmu", "here")
+    with pytest.raises(ArchiveError, match="is 202 bytes long"):  # bytes, not characters
+        check_fmu_file_name("é" * 99 + ".fmu", "here")
+
+
+def test_a_model_description_in_a_folder_is_read_within_the_limit(tmp_path):
+    from harness.cosim.archive import read_description_xml, read_model_description
+
+    with pytest.raises(ArchiveError, match=r"'.*' has no modelDescription.xml: not an FMU$"):
+        read_description_xml(tmp_path)
+    (tmp_path / "modelDescription.xml").write_bytes(b"<fmiModelDescription/>")
+    assert read_description_xml(tmp_path, Limits(description_bytes=22)) == b"<fmiModelDescription/>"
+    with pytest.raises(ArchiveError, match=r"modelDescription.xml is 22 bytes, above the limit of 21 bytes \(raise "
+                                           r"it with HARNESS_ARCHIVE_MAX_DESCRIPTION_BYTES\)$"):
+        read_description_xml(tmp_path, Limits(description_bytes=21))
+    with pytest.raises(ArchiveError, match=r"modelDescription.xml is not a readable model description: .+"):
+        read_model_description(tmp_path)
+    empty = make_zip(tmp_path / "empty.fmu", [("other.txt", b"x")])
+    with pytest.raises(ArchiveError, match=r"'.*empty.fmu' has no modelDescription.xml: not an FMU$"):
+        read_description_xml(empty)
+    exact = make_zip(tmp_path / "exact.fmu", [("modelDescription.xml", b"<fmiModelDescription/>")])
+    assert read_description_xml(exact, Limits(description_bytes=22)) == b"<fmiModelDescription/>"
+
+
+def test_the_default_limits_are_the_documented_ones():
+    limits = Limits()
+    assert (limits.member_bytes, limits.total_bytes, limits.members) == (200 * 2**20, 2**30, 10_000)
+    assert (limits.ratio, limits.ratio_from_bytes, limits.description_bytes) == (200.0, 2**20, 64 * 2**20)
+
+
+def test_members_are_read_in_chunks_of_one_mebibyte(tmp_path, monkeypatch):
+    """However long a lying member goes on, the reader asks for 1 MiB at a time and stops at the first above."""
+    archive = make_zip(tmp_path / "liar.zip", [("big.bin", bytes(100))])
+    asked = []
+
+    class Endless:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def read(self, n):
+            asked.append(n)
+            return bytes(n)
+
+    monkeypatch.setattr(zipfile.ZipFile, "open", lambda self, info: Endless())
+    with pytest.raises(ArchiveError, match=r"'big.bin': 1048576 bytes uncompressed, above the limit of 1000 bytes"):
+        SafeArchive(archive, Limits(member_bytes=1000)).read("big.bin")
+    assert asked == [1 << 20]
+
+
+def test_a_header_with_no_compressed_bytes_is_refused_with_its_ratio(tmp_path):
+    archive = make_zip(tmp_path / "a.zip", [("big.bin", bytes(2 << 20))])
+    data = bytearray(archive.read_bytes())
+    central = data.find(b"PK\x01\x02")
+    struct.pack_into("<I", data, central + 20, 0)  # the central header's compressed size
+    archive.write_bytes(bytes(data))
+    assert zipfile.ZipFile(archive).getinfo("big.bin").compress_size == 0
+    with pytest.raises(ArchiveError, match=r"member 'big.bin': expands 2097152 times \(0 -> 2097152 bytes\)"):
+        SafeArchive(archive)
+
+
+def test_a_directory_entry_after_its_files_and_an_existing_folder_are_extracted(tmp_path):
+    archive = make_zip(tmp_path / "a.zip", [("d/f.txt", b"f"), ("d/", b""), ("e/", b"")])
+    (tmp_path / "out" / "e").mkdir(parents=True)
+    dest = extract_archive(archive, tmp_path / "out")
+    assert (dest / "d" / "f.txt").read_bytes() == b"f" and (dest / "e").is_dir()
