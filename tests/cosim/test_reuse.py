@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import time
 import zipfile
 from pathlib import Path
 
@@ -308,3 +309,47 @@ def test_an_fmu_shipping_a_file_named_like_a_host_module_leaves_that_module_alon
                               "import numpy.typing; print('ok')", json.dumps(sys.path)],
                              capture_output=True, text=True, timeout=60)
     assert spawned.stdout.strip() == "ok", spawned.stderr
+
+
+# --- issue 25: the survivors of the mutation round -------------------------------------------------------------
+
+
+def _unique_copy(target: Path) -> Path:
+    """The plant FMU with a zip comment that makes its content (its hash) one no other test loads."""
+    shutil.copyfile(ROOT / "dist" / "ContactPlant.fmu", target)
+    with zipfile.ZipFile(target, "a") as archive:
+        archive.comment = f"{target}".encode()
+    return target
+
+
+def test_the_counters_start_at_zero():
+    assert set(vars(fmu_cache.Counters()).values()) == {0}
+
+
+def test_a_file_older_than_the_racy_window_is_not_hashed_again(tmp_path):
+    fmu = _unique_copy(tmp_path / "ContactPlant.fmu")
+    old = time.time() - 2.5  # older than RACY_SECONDS (2 s) when first looked at
+    os.utime(fmu, (old, old))
+    fmu_cache.load(fmu)
+    before = fmu_cache.counters().hashes
+    fmu_cache.load(fmu)
+    assert fmu_cache.counters().hashes == before
+
+
+def test_a_model_description_above_the_limit_is_refused_with_its_size(tmp_path, monkeypatch):
+    fmu = _unique_copy(tmp_path / "ContactPlant.fmu")
+    size = len(zipfile.ZipFile(fmu).read("modelDescription.xml"))
+    monkeypatch.setenv("HARNESS_ARCHIVE_MAX_DESCRIPTION_BYTES", str(size - 1))
+    with pytest.raises(fmu_cache.FmuLoadError) as caught:
+        fmu_cache.load(fmu)
+    assert str(caught.value) == (f"{str(fmu)!r}: its modelDescription.xml is {size} bytes; allowed: at most "
+                                 f"{size - 1} (HARNESS_ARCHIVE_MAX_DESCRIPTION_BYTES)")
+
+
+def test_the_fmus_of_one_process_share_one_folder_which_clear_removes(tmp_path):
+    first = fmu_cache.load(_unique_copy(tmp_path / "A.fmu"))
+    second = fmu_cache.load(_unique_copy(tmp_path / "B.fmu"))
+    root = first.folder.parent
+    assert second.folder.parent == root and root.name.startswith(f"harness-fmus-{os.getpid()}-")
+    fmu_cache.clear()
+    assert not root.exists()
