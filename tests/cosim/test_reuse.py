@@ -353,3 +353,16 @@ def test_the_fmus_of_one_process_share_one_folder_which_clear_removes(tmp_path):
     assert second.folder.parent == root and root.name.startswith(f"harness-fmus-{os.getpid()}-")
     fmu_cache.clear()
     assert not root.exists()
+
+
+def test_an_instance_whose_reset_is_checked_is_reused_and_the_fresh_one_kept(tmp_path):
+    """The first reuse of a content compares its reset with a fresh instance: both stay usable, nothing discarded."""
+    fmu = _unique_copy(tmp_path / "ContactPlant.fmu")
+    system = System([Instance("plant", fmu, {"Q": 1.0})])
+    Master(system, step=0.1).simulate(0.0, 0.2)
+    before = fmu_cache.counters()
+    Master(system, step=0.1).simulate(0.0, 0.2)
+    after = fmu_cache.counters()
+    assert (after.reset_checks - before.reset_checks, after.discarded - before.discarded) == (1, 0)
+    assert after.instantiations == before.instantiations
+    assert len(fmu_cache.load(fmu).idle_order) == 2
