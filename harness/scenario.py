@@ -15,6 +15,18 @@ CONTROLLER_FMU = DIST / "BangBangController.fmu"
 PLANT_FMU3 = DIST / "fmi3" / "ContactPlant.fmu"
 CONTROLLER_FMU3 = DIST / "fmi3" / "BangBangController.fmu"
 
+
+
+def edition_fmus(plant_fmu, controller_fmu, fmi3: bool, plant_me: bool, controller_me: bool):
+    """The plant and controller FMUs of the built-in system: those given, else (None) the FMI 3.0 editions
+    where --fmi3, --plant-me or --controller-me asks for them (Model Exchange is in those only), else the FMI
+    2.0 FMUs."""
+    plant = plant_fmu if plant_fmu is not None else PLANT_FMU3 if fmi3 or plant_me else PLANT_FMU
+    controller = (controller_fmu if controller_fmu is not None else
+                  CONTROLLER_FMU3 if fmi3 or controller_me else CONTROLLER_FMU)
+    return plant, controller
+
+
 # The paper's Figs. 3-6: delta = 0.1 m, the block starts at x1 = 0 with the strategy's approach velocity.
 DEFAULT_START_VALUES = {"plant.x1_start": 0.0, "plant.delta": 0.1}
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from harness.cosim import simulate_cli
 from harness.cosim.system import MODEL_EXCHANGE
 from harness.cosim.system_cli import SpecError, missing_variables, names_used
-from harness.scenario import CONTROLLER_FMU, CONTROLLER_FMU3, PLANT_FMU, PLANT_FMU3, approach_and_touch_system
+from harness.scenario import approach_and_touch_system, edition_fmus
 
 # What the summary reads, and what the figure (harness.plots.plot_approach_and_touch) reads: outputs of the
 # result, and parameters after initialization.  Checked before the run.
@@ -58,8 +58,8 @@ class ApproachAndTouch(simulate_cli.Application):
                             "controller.strategy in --start-values")
 
     def default_system(self, args, start_values: dict):
-        plant = args.plant_fmu or (PLANT_FMU3 if args.fmi3 or args.plant_me else PLANT_FMU)
-        controller = args.controller_fmu or (CONTROLLER_FMU3 if args.fmi3 or args.controller_me else CONTROLLER_FMU)
+        plant, controller = edition_fmus(args.plant_fmu, args.controller_fmu, args.fmi3, args.plant_me,
+                                         args.controller_me)
         return approach_and_touch_system(4 if args.strategy is None else args.strategy, start_values, plant,
                                          controller, MODEL_EXCHANGE if args.plant_me else None,
                                          MODEL_EXCHANGE if args.controller_me else None)

@@ -28,7 +28,7 @@ from harness.cosim.sweep_cli import (
     settable_name,
 )
 from harness.cosim.system import MODEL_EXCHANGE
-from harness.scenario import CONTROLLER_FMU, CONTROLLER_FMU3, PLANT_FMU, PLANT_FMU3
+from harness.scenario import CONTROLLER_FMU, PLANT_FMU, edition_fmus
 from harness.scenario_sweep import ApproachAndTouchSource, ApproachAndTouchSystemSource
 
 DEFAULTS = {"start_time": 0.0, "stop_time": 1.0, "step": 1e-2}  # the approach-and-touch sweep's
@@ -71,12 +71,11 @@ def _variables(source) -> dict:
 
 
 def chosen_fmus(args):
-    """The plant and controller FMUs of the built-in system: the FMI 3.0 editions with --fmi3, --plant-me,
-    --controller-me, unless --plant-fmu / --controller-fmu name others."""
-    plant = PLANT_FMU3 if args.plant_fmu == PLANT_FMU and (args.fmi3 or args.plant_me) else args.plant_fmu
-    controller = CONTROLLER_FMU3 if args.controller_fmu == CONTROLLER_FMU and (
-        args.fmi3 or args.controller_me) else args.controller_fmu
-    return plant, controller
+    """The plant and controller FMUs of the built-in system (--plant-fmu / --controller-fmu default to the FMI
+    2.0 FMUs, which --fmi3, --plant-me, --controller-me replace by the FMI 3.0 editions)."""
+    return edition_fmus(None if args.plant_fmu == PLANT_FMU else args.plant_fmu,
+                        None if args.controller_fmu == CONTROLLER_FMU else args.controller_fmu,
+                        args.fmi3, args.plant_me, args.controller_me)
 
 
 def build(args):

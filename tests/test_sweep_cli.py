@@ -242,12 +242,12 @@ def test_the_fmi3_plant_a_sweep_runs_is_no_output(tmp_path, monkeypatch, capsys,
     """With --fmi3 (or --plant-me) the sweep runs dist/fmi3/ContactPlant.fmu: --output at that file is refused
     before anything is written (main compared the outputs with dist/ContactPlant.fmu, the FMU it does not run).
     The FMI 3.0 plant here is a copy, so that a regression cannot truncate dist/."""
-    import harness.sweep_cli
+    import harness.scenario
     from harness.__main__ import main
 
     plant = Path(shutil.copy(ROOT / "dist" / "fmi3" / "ContactPlant.fmu", tmp_path / "ContactPlant.fmu"))
     content = plant.read_bytes()
-    monkeypatch.setattr(harness.sweep_cli, "PLANT_FMU3", plant)
+    monkeypatch.setattr(harness.scenario, "PLANT_FMU3", plant)
     with pytest.raises(SystemExit) as ended:
         main(["sweep", edition, "--vary", "plant.k", "99,100", "--output", str(plant), *QUICK])
     assert ended.value.code == 2
