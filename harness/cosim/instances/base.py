@@ -55,6 +55,12 @@ def _declared_tolerance(description, name: str) -> float | None:
     return value
 
 
+def slice_if_contiguous(positions: list[int]) -> slice | list[int]:
+    """``positions`` as a slice where they are consecutive (one slice assignment fills them), else as they are."""
+    end = positions[0] + len(positions)
+    return slice(positions[0], end) if positions == list(range(positions[0], end)) else positions
+
+
 class SimulationEnded(Exception):
     """The FMU ended the simulation itself (FMI 3.0 doStep's terminateSimulation, a Model Exchange FMU's from
     its event iteration) at ``time`` (its last successful time; None where it cannot say)."""
@@ -240,6 +246,13 @@ class FmuInstance:
 
     def set(self, name: str, value) -> None:
         self.writer(name)(value)
+
+    def _positions_by_type(self, positions) -> dict[str, list[int]]:
+        """The observed ``positions`` grouped by their variables' type, in order: one FMI get call per type."""
+        grouped: dict[str, list[int]] = {}
+        for position in positions:
+            grouped.setdefault(self.observed[position].type, []).append(position)
+        return grouped
 
     def observe(self, name: str, with_outputs: bool = False) -> int:
         """The position of variable ``name`` in ``values``, added to what is read if it is not an output: with

@@ -13,7 +13,7 @@ import ctypes
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2Boolean, fmi2FMUstate, fmi2Integer, fmi2Real, fmi2String, fmi2ValueReference, fmi2Warning
 
-from harness.cosim.instances.base import FmuInstance, InstanceError
+from harness.cosim.instances.base import FmuInstance, InstanceError, slice_if_contiguous
 
 
 class Fmi2Access(FmuInstance):
@@ -120,9 +120,7 @@ class Fmi2Access(FmuInstance):
     def _values_reader(self, positions):
         """A call that reads the observed variables at ``positions``, one FMI call per type, into ``values`` (in
         place: the master binds the list once) and returns it."""
-        positions_of: dict[str, list[int]] = {}
-        for position in positions:
-            positions_of.setdefault(self.observed[position].type, []).append(position)
+        positions_of = self._positions_by_type(positions)
         values = self.values
         if self.profile:
             batches = [(self._batch_reader(kind, [self.observed[i].valueReference for i in positions]), positions)
@@ -140,10 +138,9 @@ class Fmi2Access(FmuInstance):
         for kind, positions in positions_of.items():
             function, ctype = self._GET[kind]
             n = len(positions)
-            contiguous = positions == list(range(positions[0], positions[0] + n)) and kind != "String"
             direct.append((self.slave._functions[function], (fmi2ValueReference * n)(
                 *[self.observed[i].valueReference for i in positions]), n, (ctype * n)(), function,
-                slice(positions[0], positions[0] + n) if contiguous else positions, kind == "String"))
+                positions if kind == "String" else slice_if_contiguous(positions), kind == "String"))
 
         def read_values():
             for call, references, n, array, function, where, is_text in direct:

@@ -34,7 +34,7 @@ from fmpy.fmi3 import (
 )
 
 from harness.cosim import variables
-from harness.cosim.instances.base import FmuInstance, InstanceError
+from harness.cosim.instances.base import FmuInstance, InstanceError, slice_if_contiguous
 
 # type -> (the name its fmi3Get/fmi3Set functions carry, ctype, cast of a value to set)
 WIRE = {
@@ -172,9 +172,7 @@ class Fmi3Access(FmuInstance):
     def _values_reader(self, positions):
         """A call that reads the observed variables at ``positions``, one FMI call per type, into ``values`` (in
         place: the master binds the list once) and returns it."""
-        positions_of: dict[str, list[int]] = {}
-        for position in positions:
-            positions_of.setdefault(self.observed[position].type, []).append(position)
+        positions_of = self._positions_by_type(positions)
         values = self.values
         batches = []
         for kind, where in positions_of.items():
@@ -188,8 +186,7 @@ class Fmi3Access(FmuInstance):
                     offset += count
                 batches.append((read, None, spans))
             else:
-                contiguous = where == list(range(where[0], where[0] + len(where)))
-                batches.append((read, slice(where[0], where[0] + len(where)) if contiguous else where, None))
+                batches.append((read, slice_if_contiguous(where), None))
 
         def read_values():
             for read, where, spans in batches:
