@@ -198,9 +198,6 @@ def test_a_solver_that_cannot_advance_stops_the_run_naming_the_instance_and_keep
     assert caught.value.result.values["ball.h"][0] == 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="known bug: an indicator exactly 0 at a communication point that then "
-                                       "leaves z <= 0 is never reported (CVODE and the scipy integrator both skip "
-                                       "a root at the start of a step)")
 @pytest.mark.parametrize("method", ["cvode", "scipy"])
 def test_a_state_event_on_a_communication_point_is_located(me_fmus, method):
     """The alarm's indicator t - 0.5 is exactly 0 at the communication point 0.5 and positive after it: the

@@ -242,7 +242,14 @@ class ModelExchangeInstance:
         self._call(self._derivatives_name, dx, self.nx)
 
     def get_indicators(self, z) -> None:
+        """The indicators as the integrator sees them: one in the domain z <= 0 lowered by the smallest
+        subnormal, so that its root is where z turns > 0.  Unshifted, an indicator exactly 0 at a step's start
+        that then rises (t - 0.5 at a communication point 0.5) would give no event: CVODE and solve_ivp take
+        no root at their initial point.  Shifted, its sign at the start is already that of its domain."""
         self._get_indicators(z)
+        for i, positive in enumerate(self._domains[:self.nz]):
+            if not positive:
+                z[i] -= _SMALLEST
 
     def get_nominals(self, nominal) -> None:
         self._call(self._nominals_name, nominal, self.nx)
@@ -256,6 +263,9 @@ class ModelExchangeInstance:
         status = self.slave._functions[name](self.slave.component, *args)
         if status > 1:
             raise FMICallException(function=name, status=status)
+
+
+_SMALLEST = 5e-324  # the smallest positive double: z - _SMALLEST >= 0 exactly where z > 0
 
 
 def _slack(t: float) -> float:
