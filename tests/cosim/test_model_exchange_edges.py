@@ -219,3 +219,17 @@ def test_a_relative_tolerance_outside_0_to_1_is_refused_naming_it(tolerance):
 def test_a_relative_tolerance_just_inside_0_to_1_is_taken():
     assert IntegratorOptions("cvode", 5e-324).relative_tolerance == 5e-324
     assert IntegratorOptions("scipy", 0.9999999999999999).relative_tolerance == 0.9999999999999999
+
+
+@pytest.mark.parametrize("method", ["cvode", "scipy"])
+def test_a_bounce_that_leaves_the_indicator_at_exactly_0_is_one_event(c_fmus, method):
+    """BouncingBall's event puts h back at exactly 0 and the ball rises: leaving 0 there is not a second event
+    (the event iteration handled that crossing; CVODE in FMPy sees it so too), so the bounce has two rows, its
+    left and right limits, and the next row is on the grid."""
+    system = System([Instance("ball", c_fmus["BouncingBall"], interface=MODEL_EXCHANGE)])
+    result = Master(system, step=0.1, integrator=IntegratorOptions(method)).simulate(0.0, 0.6)
+    (bounce,) = result.statistics.events
+    times = list(result.values["time"])
+    at = times.index(bounce.time)
+    assert times[at:at + 3] == [bounce.time, bounce.time, pytest.approx(0.5, abs=1e-12)]
+    assert result.values["ball.h"][at + 1] == 0.0 and result.statistics.steps == 7

@@ -65,6 +65,7 @@ class ModelExchangeInstance:
         self._z = (ctypes.c_double * max(self.nz, 1))()
         self._z_now = (ctypes.c_double * max(self.nz, 1))()
         self._domains: tuple = ()  # (z > 0) of every indicator at the last consistent instant
+        self._lowered: tuple = ()  # of those, the ones the integrator sees lowered (get_indicators)
         self._pending: list[tuple[str, tuple[int, ...]]] = []  # ("state", roots) | ("time", ()) | ("step", ())
         self._integrator = None
         self.indicator_names = self._indicator_names()
@@ -139,6 +140,7 @@ class ModelExchangeInstance:
         if not self._pending and self.nz:
             self._get_indicators(self._z)
             self._domains = tuple(value > 0 for value in self._z[:self.nz])
+            self._lowered = tuple(not positive for positive in self._domains)
         return reached if requested - reached > _slack(requested) else None
 
     def handle_event(self) -> None:
@@ -166,12 +168,12 @@ class ModelExchangeInstance:
         save_fmu, restore_fmu, free_fmu = self.save_state, self.restore_state, self.free_state
 
         def save():
-            return (save_fmu(), self.time, self._domains, list(self._pending), self.next_event_time)
+            return (save_fmu(), self.time, self._domains, list(self._pending), self.next_event_time, self._lowered)
 
         def restore(state):
             restore_fmu(state[0])
             self.time, self._domains, pending, self.next_event_time = state[1], state[2], state[3], state[4]
-            self._pending = list(pending)
+            self._pending, self._lowered = list(pending), state[5]
 
         def free(state):
             free_fmu(state[0])
@@ -213,6 +215,8 @@ class ModelExchangeInstance:
         if self.nz:
             self._get_indicators(self._z)
             self._domains = tuple(value > 0 for value in self._z[:self.nz])
+            # An indicator the event left at exactly 0 (a ball put back on the floor) moving on is no event.
+            self._lowered = tuple(value < 0 for value in self._z[:self.nz])
 
     def _indicator_names(self) -> list[str]:
         """A name for each event indicator: the variable it is (FMI 3.0), else ``event_indicator[i]`` (FMI 2.0
@@ -243,12 +247,13 @@ class ModelExchangeInstance:
 
     def get_indicators(self, z) -> None:
         """The indicators as the integrator sees them: one in the domain z <= 0 lowered by the smallest
-        subnormal, so that its root is where z turns > 0.  Unshifted, an indicator exactly 0 at a step's start
+        double, so that its root is where z turns > 0.  Unlowered, an indicator exactly 0 at a step's start
         that then rises (t - 0.5 at a communication point 0.5) would give no event: CVODE and solve_ivp take
-        no root at their initial point.  Shifted, its sign at the start is already that of its domain."""
+        no root at their initial point.  Not lowered: one that an event iteration has just left at exactly 0
+        (CVODE's view, which FMPy's and other masters share: the event has handled that crossing)."""
         self._get_indicators(z)
-        for i, positive in enumerate(self._domains[:self.nz]):
-            if not positive:
+        for i, lowered in enumerate(self._lowered[:self.nz]):
+            if lowered:
                 z[i] -= _SMALLEST
 
     def get_nominals(self, nominal) -> None:
