@@ -36,6 +36,7 @@ class Var:
     derivative_of: str | None = None  # a state derivative (Model Exchange): the state's name
     variability: str | None = None  # default: fixed for parameters, continuous for Reals, else discrete
     unit: str | None = None  # Reals only
+    initial: str | None = None  # default: exact for parameters, else not declared
 
 
 MODELS: dict[str, list[Var]] = {
@@ -93,7 +94,8 @@ def model_description(name: str, can_roll_back: bool, variables: list[Var] | Non
     for var in variables:
         variability = var.variability or ("fixed" if var.causality == "parameter" else
                                           ("discrete" if var.type != "Real" else "continuous"))
-        initial = ' initial="exact"' if var.causality == "parameter" else ""
+        initial = var.initial or ("exact" if var.causality == "parameter" else None)
+        initial = f' initial="{initial}"' if initial else ""
         declared = ' declaredType="Mode"' if var.type == "Enumeration" else ""
         derivative = f' derivative="{index[var.derivative_of]}"' if var.derivative_of else ""
         unit = f' unit="{var.unit}"' if var.unit else ""

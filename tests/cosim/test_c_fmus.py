@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from c_fmus import MODELS, bounce_times
+from c_fmus import MODELS, SOURCES, Var, bounce_times, build
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
@@ -218,3 +218,38 @@ def test_an_output_that_turns_nan_stops_the_run_naming_it_and_the_time(c_fmus):
         Master(watched, step=0.1).simulate(0.0, 1.0)
     allowed = Master(watched, step=0.1, allow_nan=True).simulate(0.0, 1.0)
     assert allowed.complete and np.isnan(allowed.values["probe.y"][-1])
+
+
+STRICT = """/* Refuses (fmi2Error) a value of x0 (Real 0, initial approx) set from fmi2EnterInitializationMode on, as
+ * FMI 2.0 allows (4.2.4: an approx variable may be set in the Instantiated state only); Real k (2, parameter)
+ * and u (3, input) may be set in either.  y (Real 1, output) = k x0 + u.  v.i[0]: 1 from
+ * fmi2EnterInitializationMode on (not a variable). */
+#define N_REAL 4
+#define N_INTEGER 1
+#define N_BOOLEAN 0
+#define N_STRING 0
+#define REFUSED(m, kind, vr) ((m)->v.i[0] && (kind)[0] == 'R' && (vr) == 0 \\
+    && (log_message((m), fmi2Error, "logStatusError", "x0 has initial approx: set it before initialization"), 1))
+"""
+STRICT_MODEL = """
+static void model_start(Model *m) { m->v.r[0] = 1.0; m->v.r[2] = 2.0; }
+static void model_outputs(Model *m) { m->v.r[1] = m->v.r[2] * m->v.r[0] + m->v.r[3]; }
+static fmi2Status model_step(Model *m, double t, double h) { (void)m; (void)t; (void)h; return fmi2OK; }
+"""
+ENTER = "fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }"
+SET = "m->v.field[vr[k]] = value[k];"
+
+
+def test_a_start_value_of_an_approx_variable_is_set_before_initialization_mode(tmp_path):
+    """FMI 2.0 lets a variable with initial="approx" be set only before fmi2EnterInitializationMode (an exact
+    one before or in it, an input in it): a strict FMU that refuses x0 later takes all three start values (the
+    master once set every FMI 2.0 start value in initialization mode)."""
+    frame = (SOURCES / "fmu_frame.c").read_text()
+    assert ENTER in frame and SET in frame
+    frame = frame.replace(ENTER, ENTER.replace("(void)c;", "((Model *)c)->v.i[0] = 1;"))
+    frame = frame.replace(SET, f"if (REFUSED(m, #Kind, vr[k])) return fmi2Error; else {SET}")
+    variables = [Var("x0", "Real", "local", 0, 1.0, initial="approx"), Var("y", "Real", "output", 1),
+                 Var("k", "Real", "parameter", 2, 2.0), Var("u", "Real", "input", 3, 0.0)]
+    fmu = build("Strict", tmp_path, code=STRICT + frame + STRICT_MODEL, variables=variables)
+    result = Master(System([Instance("strict", fmu, {"x0": 3.0, "k": 4.0, "u": 0.5})]), step=0.1).simulate(0.0, 0.2)
+    assert list(result.values["strict.y"]) == [12.5] * 3

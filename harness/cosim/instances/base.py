@@ -142,7 +142,11 @@ class FmuInstance:
 
     def start_value_phase(self, name: str) -> str:
         """When the master sets a start value of ``name``: "instantiated" (before entering initialization mode)
-        or "initialization" (in it; every FMI 2.0 start value, as the project's FMUs expect)."""
+        for a variable with initial exact or approx, which FMI 2.0 and 3.0 allow there (approx ones only
+        there), else "initialization" (an input)."""
+        variable = self.variable(name)
+        if variable.causality != "input" and variable.initial in ("exact", "approx"):
+            return "instantiated"
         return "initialization"
 
     def do_step(self, t: float, h: float) -> float | None:

@@ -78,14 +78,6 @@ class Fmi3Access(FmuInstance):
 
         return timed
 
-    def start_value_phase(self, name: str) -> str:
-        """FMI 3.0: a variable with initial exact or approx is set in Instantiated (before initialization), an
-        input or another settable variable in Initialization Mode."""
-        variable = self.variable(name)
-        if variable.causality != "input" and variable.initial in ("exact", "approx"):
-            return "instantiated"
-        return "initialization"
-
     # --- reading and writing ----------------------------------------------------------------------------
 
     def _getter(self, kind: str, refs: list[int], sizes: list[int]):
