@@ -28,8 +28,6 @@ import math
 import time
 from pathlib import Path
 
-from fmpy.fmi1 import FMICallException
-
 from harness.cosim import fmu_cache, variables
 from harness.cosim.system import Instance
 
@@ -276,9 +274,3 @@ class FmuInstance:
         self.read_values = self._values_reader(sorted(self._with_outputs))
         self.read_left = self.read_values  # the values as they are, no event handled (Model Exchange: differs)
         self.read_others = self._values_reader(others) if others else None
-
-    @staticmethod
-    def check_status(function: str, status: int, worst_ok: int = 1) -> None:
-        """FMPy's rule: a status above fmiXWarning is an ``FMICallException``."""
-        if status > worst_ok:
-            raise FMICallException(function=function, status=status)
