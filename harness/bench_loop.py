@@ -16,6 +16,7 @@ child processes), medians of ``repeats``:
 
 from __future__ import annotations
 
+import math
 import resource
 import shutil
 import statistics
@@ -39,23 +40,27 @@ OLD_CODE_PATH_IMPORTS = ("harness.bench", "harness.design", "harness.figures", "
 
 
 class _BareSlave:
-    """One FMU, loaded once, driven with FMPy's FMU2Slave and nothing else."""
+    """One FMU, loaded once, driven with FMPy's FMU2Slave or FMU3Slave and nothing else."""
 
-    def __init__(self, path: Path, name: str):
+    def __init__(self, path: Path, name: str, fmi3: bool = False):
         description = read_model_description(path)
         self.folder = str(extract_archive(path, None, kind="FMU"))
         self.refs = {v.name: v.valueReference for v in description.modelVariables}
-        self.slave = FMU2Slave(guid=description.guid, unzipDirectory=self.folder,
-                               modelIdentifier=description.coSimulation.modelIdentifier, instanceName=name)
+        self.slave = (FMU3Slave if fmi3 else FMU2Slave)(
+            guid=description.guid, unzipDirectory=self.folder,
+            modelIdentifier=description.coSimulation.modelIdentifier, instanceName=name)
         self.slave.instantiate()
+        self._free = self.slave.fmi3FreeInstance if fmi3 else self.slave.fmi2FreeInstance
+        self.final_force = math.nan  # the plant's Fc after the last bare loop
 
     def close(self) -> None:
         self.slave.terminate()
-        self.slave.fmi2FreeInstance(self.slave.component)
+        self._free(self.slave.component)
         shutil.rmtree(self.folder, ignore_errors=True)
 
 
-def _bare_loop_seconds(plant: _BareSlave, controller: _BareSlave, steps: list[float]) -> float:
+def _initialize_fmi2(plant: _BareSlave, controller: _BareSlave):
+    """The 4-step scenario's initialization; the slaves' getReal and setReal."""
     p, c = plant.refs, controller.refs
     for bare in (plant, controller):
         bare.slave.reset()
@@ -66,36 +71,10 @@ def _bare_loop_seconds(plant: _BareSlave, controller: _BareSlave, steps: list[fl
     (v_approach,) = controller.slave.getReal([c["v_approach"]])
     plant.slave.setReal([p["x1_start"], p["delta"], p["v_start"]], [0.0, 0.1, v_approach])
     plant.slave.exitInitializationMode()
-    fc, q, fc_in, q_in = [p["Fc"]], [c["Q"]], [c["Fc"]], [p["Q"]]
-    started = time.perf_counter()
-    t = 0.0
-    for h in steps:
-        controller.slave.setReal(fc_in, plant.slave.getReal(fc))
-        plant.slave.setReal(q_in, controller.slave.getReal(q))
-        plant.slave.doStep(t, h)
-        controller.slave.doStep(t, h)
-        t += h
-    return time.perf_counter() - started
+    return "getReal", "setReal"
 
 
-class _BareSlave3:
-    """One FMI 3.0 FMU, loaded once, driven with FMPy's FMU3Slave and nothing else."""
-
-    def __init__(self, path: Path, name: str):
-        description = read_model_description(path)
-        self.folder = str(extract_archive(path, None, kind="FMU"))
-        self.refs = {v.name: v.valueReference for v in description.modelVariables}
-        self.slave = FMU3Slave(guid=description.guid, unzipDirectory=self.folder,
-                               modelIdentifier=description.coSimulation.modelIdentifier, instanceName=name)
-        self.slave.instantiate()
-
-    def close(self) -> None:
-        self.slave.terminate()
-        self.slave.fmi3FreeInstance(self.slave.component)
-        shutil.rmtree(self.folder, ignore_errors=True)
-
-
-def _bare_loop3_seconds(plant: _BareSlave3, controller: _BareSlave3, steps: list[float]) -> float:
+def _initialize_fmi3(plant: _BareSlave, controller: _BareSlave):
     p, c = plant.refs, controller.refs
     for bare in (plant, controller):
         bare.slave.reset()
@@ -107,54 +86,51 @@ def _bare_loop3_seconds(plant: _BareSlave3, controller: _BareSlave3, steps: list
     (v_approach,) = controller.slave.getFloat64([c["v_approach"]])
     plant.slave.setFloat64([p["v_start"]], [v_approach])
     plant.slave.exitInitializationMode()
-    fc, q, fc_in, q_in = [p["Fc"]], [c["Q"]], [c["Fc"]], [p["Q"]]
+    return "getFloat64", "setFloat64"
+
+
+def _bare_loop_seconds(plant: _BareSlave, controller: _BareSlave, steps: list[float], fmi3: bool) -> float:
+    get, set_ = (_initialize_fmi3 if fmi3 else _initialize_fmi2)(plant, controller)
+    plant_get, plant_set = getattr(plant.slave, get), getattr(plant.slave, set_)
+    controller_get, controller_set = getattr(controller.slave, get), getattr(controller.slave, set_)
+    fc, q, fc_in, q_in = [plant.refs["Fc"]], [controller.refs["Q"]], [controller.refs["Fc"]], [plant.refs["Q"]]
     started = time.perf_counter()
     t = 0.0
     for h in steps:
-        controller.slave.setFloat64(fc_in, plant.slave.getFloat64(fc))
-        plant.slave.setFloat64(q_in, controller.slave.getFloat64(q))
+        controller_set(fc_in, plant_get(fc))
+        plant_set(q_in, controller_get(q))
         plant.slave.doStep(t, h)
         controller.slave.doStep(t, h)
         t += h
-    return time.perf_counter() - started
+    seconds = time.perf_counter() - started
+    plant.final_force = plant_get(fc)[0]
+    return seconds
 
 
-def loop_overhead_fmi3(step: float, repeats: int) -> dict:
-    """The same as ``loop_overhead`` with the FMI 3.0 editions (Co-Simulation) and a bare FMU3Slave loop."""
-    system = approach_and_touch_system(4, plant_fmu=PLANT_FMU3, controller_fmu=CONTROLLER_FMU3)
+def loop_overhead(step: float, repeats: int, fmi3: bool = False) -> dict:
+    """Median master loop and bare loop seconds over the master's own communication steps (``fmi3``: the FMI
+    3.0 editions, Co-Simulation, against a bare FMU3Slave loop)."""
+    fmus = {"plant_fmu": PLANT_FMU3, "controller_fmu": CONTROLLER_FMU3} if fmi3 else {}
+    system = approach_and_touch_system(4, **fmus)
     nominal = Master(system, step=step).simulate(0.0, 1.0)
     steps = np.diff(np.unique(nominal.values["time"])).tolist()
-    plant, controller = _BareSlave3(PLANT_FMU3, "plant"), _BareSlave3(CONTROLLER_FMU3, "controller")
+    plant = _BareSlave(PLANT_FMU3 if fmi3 else PLANT_FMU, "plant", fmi3)
+    controller = _BareSlave(CONTROLLER_FMU3 if fmi3 else CONTROLLER_FMU, "controller", fmi3)
     master_seconds, bare_seconds = [], []
     try:
         for _ in range(repeats):
             master_seconds.append(Master(system, step=step).simulate(0.0, 1.0).statistics.loop_seconds)
-            bare_seconds.append(_bare_loop3_seconds(plant, controller, steps))
+            bare_seconds.append(_bare_loop_seconds(plant, controller, steps, fmi3))
     finally:
         plant.close()
         controller.close()
+    master_force = float(nominal.values["plant.Fc"][-1])
+    if abs(plant.final_force - master_force) > 1e-6:
+        raise RuntimeError(f"the bare loop ended at Fc = {plant.final_force!r} N, the master at {master_force!r} N: "
+                           "they did not run the same scenario")
     master, bare = statistics.median(master_seconds), statistics.median(bare_seconds)
     return {"step": step, "communication_steps": len(steps), "master_loop_s": master, "bare_loop_s": bare,
-            "ratio": master / bare, "fmi_version": "3.0"}
-
-
-def loop_overhead(step: float, repeats: int) -> dict:
-    """Median master loop and bare loop seconds over the master's own communication steps."""
-    system = approach_and_touch_system(4)
-    nominal = Master(system, step=step).simulate(0.0, 1.0)
-    steps = np.diff(np.unique(nominal.values["time"])).tolist()
-    plant, controller = _BareSlave(PLANT_FMU, "plant"), _BareSlave(CONTROLLER_FMU, "controller")
-    master_seconds, bare_seconds = [], []
-    try:
-        for _ in range(repeats):
-            master_seconds.append(Master(system, step=step).simulate(0.0, 1.0).statistics.loop_seconds)
-            bare_seconds.append(_bare_loop_seconds(plant, controller, steps))
-    finally:
-        plant.close()
-        controller.close()
-    master, bare = statistics.median(master_seconds), statistics.median(bare_seconds)
-    return {"step": step, "communication_steps": len(steps), "master_loop_s": master, "bare_loop_s": bare,
-            "ratio": master / bare}
+            "ratio": master / bare, **({"fmi_version": "3.0"} if fmi3 else {})}
 
 
 def trials_per_event() -> list[dict]:
@@ -203,7 +179,7 @@ def run_loop_bench(repeats: int = 5) -> dict:
               f"{row['ratio']:.2f}x", flush=True)
     results["loop_fmi3"] = []
     for step in (1e-3, 1e-2):
-        row = loop_overhead_fmi3(step, repeats)
+        row = loop_overhead(step, repeats, fmi3=True)
         results["loop_fmi3"].append(row)
         print(f"  FMI 3.0 editions, h = {step:g} s: master loop {row['master_loop_s'] * 1e3:.1f} ms, bare FMU3Slave "
               f"loop {row['bare_loop_s'] * 1e3:.1f} ms over the same {row['communication_steps']} steps: "

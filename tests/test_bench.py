@@ -1,11 +1,15 @@
-"""``python -m harness bench --quick`` as a smoke test: it runs and reports; no timing is asserted."""
+"""``python -m harness bench --quick`` as a smoke test: it runs and reports; no timing is asserted.  And the
+bare loop ``bench --loop`` compares the master with."""
 
 from __future__ import annotations
 
 import json
 import re
 
+import pytest
+
 from harness.__main__ import main
+from harness.bench_loop import loop_overhead
 
 
 def test_quick_benchmark_reports_every_master(tmp_path, capsys):
@@ -58,3 +62,12 @@ def test_bench_replots_a_results_file_without_measuring(tmp_path, capsys):
         main(["bench", "--from-json", str(source)])
     assert exit_info.value.code == 2 and "not a benchmark results file" in capsys.readouterr().err
     assert bench.machine_description().count("logical cores") == 1
+
+
+@pytest.mark.parametrize("fmi3", [False, True])
+def test_the_bare_loop_of_bench_loop_ends_where_the_master_does(fmi3):
+    """``bench --loop`` times the master against a bare FMU loop over the same steps; the bare loop's final
+    contact force must be the master's (loop_overhead refuses to report a ratio of two different runs)."""
+    row = loop_overhead(1e-2, repeats=1, fmi3=fmi3)
+    assert row["communication_steps"] > 100 and row["master_loop_s"] > 0 and row["bare_loop_s"] > 0
+    assert row.get("fmi_version") == ("3.0" if fmi3 else None)
