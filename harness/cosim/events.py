@@ -40,6 +40,7 @@ class Bracket:
     f_hi: float | None
     before: list[tuple[float, float]] = field(default_factory=list)  # (s, f) samples before the event
     retained: int = 0  # which end the last update kept: -1 lo, +1 hi (for Illinois)
+    exact_zero: bool = False  # the last trial, inside opposite strict signs, found the indicator at exactly 0
     shrink_ratios: list[float] = field(default_factory=list)
 
     def __post_init__(self):
@@ -49,6 +50,7 @@ class Bracket:
     def update(self, trial: float, happened: bool, value: float | None) -> None:
         width = self.hi - self.lo
         opposite = self.f_lo is not None and self.f_hi is not None and value is not None
+        self.exact_zero = happened and opposite and value == 0.0 and sign(self.f_lo) * sign(self.f_hi) < 0
         if not happened and value is not None:
             self.before = [*self.before[-2:], (trial, value)]
         if happened:
@@ -72,12 +74,17 @@ def next_trial(bracket: Bracket, tolerance: float = 0.0) -> float:
     * The "after" end sits at exactly zero (a clamped signal such as a gap): the latest "before" samples
       extrapolated to zero (``_extrapolated_zero``), aimed a hair short so that trials keep adding "before"
       samples, and halfway after an overshoot; once the estimate has converged the trial lands just after
-      the event and closes the bracket; bisection until there are two samples.
+      the event and closes the bracket (just before it where the estimate is the "after" end itself);
+      bisection until there are two samples.
     * No usable values (Integer/Boolean indicators), a secant that leaves the bracket, or two Illinois updates
       in a row that did not halve the bracket: bisection.
+    * A trial inside opposite strict signs that found exactly 0 (the root of a straight line, hit exactly):
+      half the tolerance before it, which closes the bracket unless the indicator was already 0 there.
     The result is kept a little inside the bracket so that every trial shrinks it.
     """
     lo, hi = bracket.lo, bracket.hi
+    if bracket.exact_zero and lo < hi - 0.5 * tolerance < hi:
+        return hi - 0.5 * tolerance
     width = hi - lo
     guess = None
     slow = len(bracket.shrink_ratios) >= 2 and min(bracket.shrink_ratios[-2:]) > 0.5
@@ -88,6 +95,8 @@ def next_trial(bracket: Bracket, tolerance: float = 0.0) -> float:
         elif f_hi == 0.0 and len(bracket.before) >= 2:
             estimate = _extrapolated_zero(bracket.before)
             distance = estimate - lo
+            if abs(hi - estimate) <= 0.5 * tolerance and lo < hi - 0.5 * tolerance:
+                return hi - 0.5 * tolerance  # the zero is at the after end itself: close the bracket there
             if distance <= 0.5 * tolerance:
                 # converged: step just past the estimate to close the bracket, typically far inside the tolerance
                 guess = lo + distance + 0.05 * tolerance

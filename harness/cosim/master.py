@@ -356,6 +356,7 @@ class Master(Watchdog):
         self.parameters = {}
         self._ended_by = None
         self._last_crossing = None  # the time of the last state event seen (recorded or not)
+        self._arrived_at_zero = None  # (indicator, direction) of the crossing the last step located onto 0
         self._activity = None
         self._loop_done = False  # every step taken: the result is complete whatever happens when closing
         self._reached = start_time  # the end of the step being taken (for messages)
@@ -510,6 +511,10 @@ class Master(Watchdog):
                 self._exchange()
             new_values = self._indicator_values()
             crossing = self._first_crossing(indicator_values, new_values)
+            if crossing is not None and self.roll_back and not pending and replay is None \
+                    and self._passes_through_zero(t, requested, saved, indicator_values, crossing):
+                new_values = self._indicator_values()
+                crossing = self._first_crossing(indicator_values, new_values)
             if crossing is not None and self.roll_back:
                 if pending:
                     target, crossing = self._verify_at_pending(t, target - t, saved, indicator_values, crossing,
@@ -534,8 +539,9 @@ class Master(Watchdog):
                 n += 1
                 t = grid_next
             indicator_values = new_values
+            self._arrived_at_zero = None
             if crossing is not None:
-                self._settle_on_new_side(indicator_values, crossing)
+                self._settle_on_new_side(indicator_values, crossing, located=True)
             self._record(t)
             if self.progress is not None:
                 self.progress(t)
@@ -582,14 +588,41 @@ class Master(Watchdog):
             self._settle_on_new_side(right_values, jump)
         return right_values, repeats
 
-    def _settle_on_new_side(self, values: list[float], crossing: tuple[str, int]) -> None:
+    def _settle_on_new_side(self, values: list[float], crossing: tuple[str, int], located: bool = False) -> None:
         """Right after a located crossing a Real indicator can still sit, by round-off, on its old side; it is
         taken to be on its new side, so that the same crossing is not found again at once.  (Exactly zero is
-        a side of its own: a gap clamped at zero in contact.)"""
+        a side of its own: a gap clamped at zero in contact; one that got there is remembered, for
+        ``_passes_through_zero``.)"""
         name, direction = crossing
         index = next(i for i, read in enumerate(self._indicator_reads) if read[0] == name)
         if self._indicator_reads[index][5] and direction * values[index] < 0:
             values[index] = direction * 5e-324
+        elif self._indicator_reads[index][5] and values[index] == 0.0 and located:
+            self._arrived_at_zero = (index, direction)
+
+    def _passes_through_zero(self, t, size, saved, values_at_start, crossing) -> bool:
+        """A Real indicator located onto exactly 0 at the event the last step ended at (a straight line's root,
+        hit exactly) and now leaving 0 in the same direction is passing through: one crossing, not a second
+        one.  One trial just after ``t`` tells that it left 0 at once (an indicator that rested at 0 first, or
+        turns back, as a gap lifting off, has an event of its own); then the step is taken again whole and
+        the indicator counts as on its new side.  Returns whether it was passing through."""
+        if self._arrived_at_zero is None or saved is None:
+            return False
+        index, direction = self._arrived_at_zero
+        if crossing != (self._indicator_reads[index][0], direction) or values_at_start[index] != 0.0:
+            return False
+        self.stats.rollbacks += 1
+        self._restore_states(saved)
+        self._step_all(t, 0.5 * self.tolerance)
+        self._exchange()
+        self.stats.location_trials += 1
+        left = events.crossed(0.0, self._indicator_values()[index], direction)
+        self._restore_states(saved)
+        if left:
+            values_at_start[index] = direction * 5e-324
+        self._step_all(t, size)
+        self._exchange()
+        return bool(left)
 
     def _next_time_events(self, t: float, grid_next: float) -> tuple[float, list[str]]:
         """The end of the next step (the grid point, or an earlier announced time event) and the time-event

@@ -633,3 +633,47 @@ static fmi3Status model_step(Instance *m, double end, Step *s) {
     stopped_a, stopped_b = (float(x) for x in re.match(r".*disagree: (\S+) and (\S+) s$", str(caught.value)).groups())
     assert stopped_b == pytest.approx(bounce, abs=1e-12) and stopped_a == pytest.approx(0.4 + (bounce - 0.4) / 2,
                                                                                          abs=1e-12)
+
+
+# --- indicators that reach exactly zero ---------------------------------------------------------------------
+
+DWELL = """/* y (Real 0, output) = t - a before a, 0 from a to b, t - b after b: Real a (1), b (2), parameters. */
+#define N_REAL 3
+#define N_INTEGER 0
+#define N_BOOLEAN 0
+#define N_STRING 0
+#include "fmu_frame.c"
+
+static void model_start(Model *m) { m->v.r[1] = 0.25; m->v.r[2] = 0.27; }
+static void model_outputs(Model *m) {
+    double t = m->v.time;
+    m->v.r[0] = t < m->v.r[1] ? t - m->v.r[1] : t < m->v.r[2] ? 0.0 : t - m->v.r[2];
+}
+static fmi2Status model_step(Model *m, double t, double h) { (void)m; (void)t; (void)h; return fmi2OK; }
+"""
+
+
+@pytest.mark.parametrize("level", [0.25, 0.5, 0.22])
+def test_a_straight_line_through_a_level_is_one_event_in_three_trials(c_fmus, level):
+    """The ramp's y - level is a straight line: a trial hits its root exactly (0 there, or the grid does at
+    0.5). Leaving 0 on the same side right after is the same crossing: one event, its two rows and the grid's,
+    in three trials (once 34 and two more rows at 9e-11 s after the event)."""
+    system = System([Instance("ramp", c_fmus["Ramp"])], indicators=[EventIndicator("ramp.y", level=level)])
+    result = Master(system, step=0.1, tolerance=1e-10).simulate(0.0, 0.8)
+    (event,) = result.statistics.events
+    assert event.time == pytest.approx(level, abs=1e-10) and event.direction == 1
+    times = result.values["time"]
+    assert len(times) == 9 + 2 - (level == 0.5)  # the grid (0.5 on it) and the event's two rows
+    assert np.all((times == event.time) | (np.abs(times / 0.1 - np.round(times / 0.1)) < 1e-9))
+    assert result.statistics.location_trials <= 3
+
+
+def test_an_indicator_that_rests_at_zero_and_then_leaves_it_has_an_event_at_each_end(tmp_path):
+    """y reaches 0 at 0.25 s, rests there until 0.27 s and rises on: two rising events, the second where y
+    leaves 0 (one trial just after the first event tells that y did not leave 0 at once)."""
+    fmu = build("Dwell", tmp_path, code=DWELL, variables=[
+        Var("y", "Real", "output", 0), Var("a", "Real", "parameter", 1, 0.25), Var("b", "Real", "parameter", 2, 0.27)])
+    system = System([Instance("dwell", fmu)], indicators=[EventIndicator("dwell.y")])
+    events = Master(system, step=0.1, tolerance=1e-10).simulate(0.0, 0.5).statistics.events
+    assert [(e.direction, e.kind) for e in events] == [(1, "state"), (1, "state")]
+    assert [e.time for e in events] == pytest.approx([0.25, 0.27], abs=1e-10)

@@ -88,6 +88,9 @@ def locate_on(signal, tolerance):
     # sign changes: Illinois, bisection where it stalls
     ("steep power", lambda s: (s * s * s * s) * (s * s * s * s) - 0.5, 1e-10, 21),
     ("root near the regula falsi point", lambda s: (0.5 - s) * (0.2 + 5 * s), 1e-6, 11),
+    # straight lines, whose root a trial hits exactly (0 there): closed half a tolerance before it (were 5, 6)
+    ("straight line, root hit by a trial", lambda s: s - 0.5, 1e-10, 2),
+    ("straight line, root at the end", lambda s: 1.0 - s, 1e-10, 2),
 ])
 def test_locate_needs_no_more_trials_than_measured(name, signal, tolerance, measured):
     """Every trial is a rollback and a step of every FMU: a slip in the locator that costs even one trial more on
