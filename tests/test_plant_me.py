@@ -45,6 +45,7 @@ def test_event_indicators_are_constant_where_they_play_no_part():
     (0.0, -1.0, 5.0, 5.0 - 5.0 * math.sqrt(5.0)),  # Q - k sqrt(u0^2 + (v/w)^2), u0 = Q/k
     (0.0, 1.0, 0.0, 0.0),  # rising (the onset of an elastic impact): the bottom is now
     (-0.05, 0.0, 5.0, 5.0),  # at rest on the wall
+    (1e-7, 0.0, 0.0, -1e-5),  # at the bottom of a dip (v = 0, Fc = -k x2): the bottom is now, not the next top
 ])
 def test_dip_minimum_of_the_elastic_contact(x2, v, Q, expected):
     assert me.dip_minimum(touching(x2, v, ELASTIC), Q, ELASTIC) == pytest.approx(expected, abs=1e-12)
@@ -67,7 +68,9 @@ def test_lift_off_puts_the_bumper_where_fc_is_zero_and_the_gap_just_open():
     assert after.min_contact_force == 0.0
     gap = PAPER.delta - after.x1 - after.x2
     assert 0.0 < gap <= 4 * math.ulp(PAPER.delta)  # the onset indicator starts above 0, at a few ulps
-    assert me.lift_off(touching(0.0, -1.0, ELASTIC), ELASTIC).x2 == 0.0  # c = 0: the bumper at rest at once
+    elastic = me.lift_off(touching(0.0, -1.0, ELASTIC), ELASTIC)
+    assert elastic.x2 == 0.0  # c = 0: the bumper at rest at once
+    assert ELASTIC.delta - elastic.x1 - elastic.x2 > 0.0  # x1 = delta alone would leave the gap at exactly 0
 
 
 def test_onset_puts_the_bumper_on_the_wall_and_counts_it():
@@ -86,6 +89,10 @@ def test_onset_puts_the_bumper_on_the_wall_and_counts_it():
     (free(0.1, 0.0, 1e-7), -1.0, PAPER, None),  # the same, falling: a touch, not an impact
     (free(0.1 - 1e-9, 0.0, 1.0), 0.0, PAPER, None),  # not on the wall yet
     (free(0.1, 0.0, 0.0), 5.0, PAPER, "contact"),  # pressed against the wall from rest (Fc' = c Q/m > 0)
+    (free(0.1 - 0.01, 0.01, 1.0), 0.0, PAPER, "contact"),  # the bumper still out by 1 cm: its tip on the wall
+    (free(0.1 - 0.01 - 1e-9, 0.01, 1.0), 0.0, PAPER, None),  # ... and 1 nm short of it
+    (touching(1e-7, 0.0, ELASTIC), 0.0, ELASTIC, "lift-off"),  # at the bottom of a dip to -1e-5 N (Q changed in it)
+    (touching(-0.005, -1.0, ELASTIC), 0.0, ELASTIC, None),  # Fc = 0.5 N, falling into a deep dip: held until Fc = 0
 ])
 def test_event_update_switches_by_the_physics_rules(state, Q, params, change):
     outcome = me.event_update(state, Q, params)
@@ -112,3 +119,41 @@ def test_the_controller_latches_contact_once_and_its_indicator_turns_positive_ex
     assert contact.contact_indicator(None, 0.4, 0.5) == pytest.approx(-1.1)
     assert contact.contact_indicator(None, 0.7, 0.5) == pytest.approx(0.2)
     assert contact.contact_indicator(0.2, -3.0, 0.5) == 1.0  # latched: no more events
+
+
+def _dense_minimum(force, t_end, samples=200_000):
+    """The smallest value of ``force(t)`` on [0, t_end] before it first rises, by dense sampling."""
+    previous = force(0.0)
+    for i in range(1, samples + 1):
+        value = force(t_end * i / samples)
+        if value > previous:
+            return previous
+        previous = value
+    return previous
+
+
+def test_dip_minimum_of_a_slow_plant_whose_period_is_longer_than_2_pi_seconds():
+    """omega_d < 1 rad/s (m = 1, k = 1, c = 0.1): the dip's bottom against the reference's closed form."""
+    params = physics.PlantParameters(m=1.0, k=1.0, c=0.1, delta=0.1, force_tolerance=1e-6)
+    plant = reference.Plant(1.0, 1.0, 0.1, 0.1)  # independent of fmu_src
+    x2, v, Q = 0.01, -0.8, 0.3
+    times = __import__("numpy").linspace(0.0, 4.0, 400_001)
+    x2s, xds, _ = plant.contact(x2, -v, Q, times)
+    forces = plant.contact_force(x2s, xds)
+    first_rise = next(i for i in range(1, len(times)) if forces[i] > forces[i - 1])
+    assert me.dip_minimum(touching(x2, v, params), Q, params) == pytest.approx(min(forces[:first_rise]), abs=1e-8)
+
+
+def test_dip_minimum_of_a_critically_damped_plant():
+    """zeta = 1 exactly (m = 1, k = 1, c = 2: omega_d = 0): w = exp(-t) (w0 + (w0' + w0) t), Fc = Q + w."""
+    params = physics.PlantParameters(m=1.0, k=1.0, c=2.0, delta=0.1, force_tolerance=1e-6)
+    x2, v, Q = 0.01, 0.5, 0.3
+    w0 = -x2 - Q + 2.0 * v  # -k u0 - c u0', u0 = x2 + Q/k, u0' = -v
+    u0, du0 = x2 + Q, -v
+    dw0 = -du0 - 2.0 * (-2.0 * du0 - u0)  # -k u0' - c u0'', u0'' = -2 sigma u0' - omega_n^2 u0
+
+    def force(t):
+        return Q + math.exp(-t) * (w0 + (dw0 + w0) * t)
+
+    assert dw0 < 0.0  # falling
+    assert me.dip_minimum(touching(x2, v, params), Q, params) == pytest.approx(_dense_minimum(force, 10.0), abs=1e-9)
