@@ -198,3 +198,40 @@ def test_fmu_elastic_bouncing_conserves_energy(plant_fmu):
         assert max(drifts) < 1e-9
     finally:
         runner.close()
+
+
+def test_fmpy_simulate_takes_the_default_experiment_of_the_fmu(plant_fmu):
+    """Without settings FMPy runs the FMU's DefaultExperiment: 0 to 2 s with outputs every 0.01 s."""
+    from fmpy import simulate_fmu
+
+    rows = simulate_fmu(str(plant_fmu))
+    assert len(rows) == 201 and rows["time"][-1] == pytest.approx(2.0)
+    assert rows["time"][1] - rows["time"][0] == pytest.approx(0.01)
+
+
+def test_outputs_read_in_initialization_mode_with_start_values_that_cannot_start_are_nan(plant_fmu):
+    """m = 0 with the block on the wall and pushed (Q/m divides by zero), or x1_start = nan: the outputs read
+    before initialization ends are NaN (in_contact false, impacts 0) instead of an exception in the FMU;
+    exitInitializationMode then refuses the start values by name."""
+    for start_values, name in (({"m": 0.0, "x1_start": 0.1, "Q": 5.0}, "m"), ({"x1_start": math.nan}, "x1_start")):
+        runner = SlaveRunner(plant_fmu, start_values)
+        assert math.isnan(runner.get("Fc")) and math.isnan(runner.get("x1"))
+        assert runner.get("in_contact") is False and runner.get("impacts") == 0
+        with pytest.raises(FMICallException):
+            runner.finish_initialization()
+        assert any(f"{name} = " in m.message for m in runner.log.problems()), name
+
+
+@pytest.mark.parametrize(("start_values", "step", "message"), [
+    ({}, -1e-3, "communication step -0.001 at t = 0.0; allowed: a finite step >= 0"),
+    ({"k": 1e30}, 0.01, "spans 3.18e+12 half-periods of the contact oscillation"),
+])
+def test_a_step_the_plant_cannot_take_is_discarded_with_a_message(plant_fmu, start_values, step, message):
+    runner = SlaveRunner(plant_fmu, start_values).finish_initialization()
+    try:
+        with pytest.raises(FMICallException) as failure:
+            runner.slave.doStep(0.0, step)
+        assert failure.value.status == 2  # fmi2Discard
+        assert any(message in m.message for m in runner.log.problems()), runner.log.problems()
+    finally:
+        runner.close()
