@@ -124,7 +124,9 @@ def test_fmpy_simulate_with_an_input_file(controller_fmu, tmp_path):
     ("start_values", "needle"),
     [({"Qm": 5.0}, "Qm"), ({"Qm": 4.0}, "Qm"), ({"Fd": 0.0}, "Fd"), ({"Fd": -1.0}, "Fd"),
      ({"strategy": 5}, "strategy = 5"), ({"strategy": -1}, "strategy = -1"),
-     ({"strategy": 3, "c": 11.0}, "lift-off"), ({"m": 0.0}, "m"), ({"contact_threshold": -1.0}, "contact_threshold")],
+     ({"strategy": 3, "c": 11.0}, "strategy 3 does not exist for these parameters: "),  # lifts off
+     ({"max_delay": 0.2}, "strategy 4 does not exist for these parameters and these bounds: even the slowest"),
+     ({"m": 0.0}, "m"), ({"contact_threshold": -1.0}, "contact_threshold")],
 )
 def test_bad_parameters_fail_initialization_with_a_message(controller_fmu, start_values, needle):
     runner = SlaveRunner(controller_fmu, start_values)
@@ -173,3 +175,36 @@ def test_a_switch_reached_a_few_ulps_early_applies(ulps_below):
         assert (output.phase, output.Q) == (phase, planned.levels[phase - 1])
         before = schedule_module.control_output(schedule, t_contact, at - 1e-9)
         assert before.phase == phase - 1
+
+
+def test_the_outputs_before_initialization_ends_are_the_resting_ones(controller_fmu):
+    """Read in initialization mode (a master reads them to exchange): no force yet, phase 0, no next event,
+    no contact."""
+    runner = SlaveRunner(controller_fmu)
+    try:
+        assert [runner.get(name) for name in ("Q", "phase", "next_event_time", "t_contact")] == [0.0, 0, math.inf, -1.0]
+        runner.finish_initialization()
+    finally:
+        runner.close()
+
+
+def test_strategy_zero_tells_the_contact_time_once_the_force_exceeds_the_threshold(controller_fmu):
+    runner = SlaveRunner(controller_fmu, {"strategy": 0}).finish_initialization()
+    try:
+        runner.step_to(0.25)
+        assert runner.get("t_contact") == -1.0
+        runner.set("Fc", 2.0)
+        assert runner.get("t_contact") == 0.25 and runner.get("Q") == 5.0
+        runner.step_to(0.5)
+        runner.set("Fc", 0.0)
+        assert runner.get("t_contact") == 0.25  # latched
+    finally:
+        runner.close()
+
+
+def test_fmpy_simulate_takes_the_default_experiment_of_the_controller(controller_fmu):
+    """Without settings FMPy runs the FMU's DefaultExperiment: 0 to 1.5 s with outputs every 0.01 s."""
+    from fmpy import simulate_fmu
+
+    rows = simulate_fmu(str(controller_fmu))
+    assert len(rows) == 151 and rows["time"][-1] == pytest.approx(1.5)
