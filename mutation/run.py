@@ -74,7 +74,9 @@ TESTS = {
     "fmu_src/plant/contact_plant_roots.py": (["tests/test_roots.py"], ["tests/test_roots.py", *PLANT]),
     "fmu_src/plant/ContactPlant.py": (["tests/test_plant_fmu.py"], PLANT),
     # the FMI 3.0 plant's Model Exchange modes and the controller's contact latch, as plain functions
-    "fmu_src/plant/contact_plant_me.py": (["tests/test_plant_me.py"], []),
+    "fmu_src/plant/contact_plant_me.py": (["tests/test_plant_me.py"],  # then FMPy on the FMU built from it
+                                          ["tests/test_plant_me.py", "tests/test_fmi3_fmus.py", "-k",
+                                           "plant_me or model_exchange_follows or model_exchange_locates"]),
     "fmu_src/controller/bangbang_contact.py": (["tests/test_plant_me.py"], []),
     "fmu_src/controller/bangbang_design.py": (["tests/test_design.py", "-k", "not cli and not fmu"],
                                               ["tests/test_design.py"]),
