@@ -87,6 +87,8 @@ TESTS = {
                                                 ["tests/test_schedule.py", "tests/test_controller_fmu.py"]),
     "fmu_src/controller/bangbang_roots.py": (["tests/test_roots.py"], ["tests/test_roots.py", "tests/test_design.py"]),
     "fmu_src/controller/BangBangController.py": (["tests/test_controller_fmu.py"], []),
+    # the FMI 3.0 slaves: their FMUs built from the sources and run in FMPy and ecos
+    "fmu_src/*/*Fmi3.py": (["tests/test_fmi3_fmus.py"], []),
     "fmu_src/*_pythonfmu.py": (["tests/test_exit.py"], []),
     "harness/reference.py": (["tests/test_reference.py"],
                              ["tests/test_reference.py", "tests/test_against_reference.py"]),
