@@ -67,6 +67,32 @@ def _run_jobs(out: str, jobs: list[dict]) -> None:
     np.savez(out, **results)
 
 
+def run_fmu3_slave(fmu, start_values: dict, steps: list[tuple[float, float]]) -> str:
+    """What FMPy prints (the FMU's log, each refused call) when it instantiates ``fmu`` as a FMU3Slave in a
+    fresh process, sets ``start_values`` (Float64) in initialization mode and takes ``steps`` (t, h)."""
+    code = f"""
+import json
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave
+path, start_values, steps = {str(fmu)!r}, json.loads({json.dumps(start_values)!r}), {steps!r}
+md = read_model_description(path)
+refs = {{v.name: v.valueReference for v in md.modelVariables}}
+slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier)
+slave.instantiate(loggingOn=True)
+try:
+    slave.enterInitializationMode()
+    for name, value in start_values.items():
+        slave.setFloat64([refs[name]], [value])
+    slave.exitInitializationMode()
+    for t, h in steps:
+        slave.doStep(t, h)
+except Exception as error:
+    print("refused:", error, flush=True)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    return done.stdout + done.stderr
+
+
 def job(fmu, fmi_type, **kwargs) -> dict:
     return {"fmu": str(fmu), "kwargs": {"fmi_type": fmi_type, **kwargs}}
 
@@ -246,6 +272,8 @@ def test_model_exchange_locates_contact_and_lift_off_with_damping(fmi3, tmp_path
         print(f"\n  ME, c = 2: {len(changes)} mode changes, largest time error {max(map(abs, errors)):.2g} s, "
               f"final state off by {off:.2g}")
     assert max(map(abs, errors)) < EVENT_TIME_TOLERANCE, errors
+    rows = np.flatnonzero(result["in_contact"][1:] != result["in_contact"][:-1]) + 1
+    assert list(result["event_time"][rows]) == list(result["time"][rows])  # the output names each change's instant
     for name in ("x1", "x2", "v", "Fc"):
         assert result[name][-1] == pytest.approx(final[name], abs=REST_TOLERANCE), name
     rest = {"x1": 0.1 + 5.0 / 100.0, "x2": -5.0 / 100.0, "v": 0.0, "Fc": 5.0}  # delta + Q/k, -Q/k, 0, Q
@@ -602,3 +630,23 @@ def test_ecos_runs_the_fmi3_co_simulation_pair_with_one_impact(fmi2, fmi3, tmp_p
 
 if __name__ == "__main__":
     _run_jobs(sys.argv[1], json.loads(sys.argv[2]))
+
+
+@pytest.mark.parametrize(("start_values", "steps", "message"), [
+    ({"Q": math.nan}, [], "cannot initialize ContactPlant: input Q = nan is not finite; allowed: any finite force"),
+    ({"m": 0.0}, [], "cannot initialize ContactPlant: m = 0.0 is out of range; allowed: m > 0"),
+    ({}, [(0.0, -1e-3)], "communication step -0.001 at t = 0.0; allowed: a finite step >= 0"),
+    ({"k": 1e-300, "c": 1e-300, "Q": 1e300}, [(0.0, 0.01)],
+     "failed numerically (cannot convert float NaN to integer) with m = 1.0, k = 1e-300, c = 1e-300"),
+])
+def test_the_fmi3_plant_refuses_what_it_cannot_do_and_says_why(fmi3, start_values, steps, message):
+    """Co-Simulation: start values refused at initialization (fmi3Fatal, pythonfmu3's answer to an exception
+    there), a step refused (fmi3Discard), each with the FMU's reason in its log."""
+    printed = run_fmu3_slave(fmi3["ContactPlant"], start_values, steps)
+    assert message in printed and "refused:" in printed, printed
+    assert ("status 2 (discard)" if steps else "status 4 (fatal)") in printed, printed
+
+
+def test_fmpy_runs_the_default_experiment_of_the_fmi3_plant(fmi3, tmp_path):
+    (result,) = run_fmpy(tmp_path, job(fmi3["ContactPlant"], "CoSimulation"))
+    assert len(result) == 201 and result["time"][-1] == pytest.approx(2.0)

@@ -225,6 +225,8 @@ def test_outputs_read_in_initialization_mode_with_start_values_that_cannot_start
 @pytest.mark.parametrize(("start_values", "step", "message"), [
     ({}, -1e-3, "communication step -0.001 at t = 0.0; allowed: a finite step >= 0"),
     ({"k": 1e30}, 0.01, "spans 3.18e+12 half-periods of the contact oscillation"),
+    ({"k": 1e-300, "c": 1e-300, "Q": 1e300}, 0.01, "failed numerically (cannot convert float NaN to integer) with "
+     "m = 1.0, k = 1e-300, c = 1e-300, delta = 0.1, Q = 1e+300"),
 ])
 def test_a_step_the_plant_cannot_take_is_discarded_with_a_message(plant_fmu, start_values, step, message):
     runner = SlaveRunner(plant_fmu, start_values).finish_initialization()
