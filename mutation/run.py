@@ -121,6 +121,8 @@ TESTS = {
     "harness/cosim/watchdog.py": (HANGS, ["tests/test_hardening.py", "tests/cosim/test_progress.py"]),
     "harness/cosim/instances/model_exchange.py": (ME_FAST, ME),
     "harness/cosim/instances/integrators.py": (ME_FAST, ME),
+    "harness/cosim/instances/fmi2_access.py": (MASTER_FAST, MASTER),  # every FMI 2.0 read and write
+    "harness/cosim/instances/fmi3_access.py": (FMI3_FAST, FMI3),
     "harness/cosim/instances/fmi3_*.py": (FMI3_FAST, FMI3),
     # what an instance does when it is closed decides whether the next run can reuse it
     "harness/cosim/instances/base.py": (MASTER_FAST, [*MASTER, *(f"tests/cosim/test_reuse.py::{name}" for name in (

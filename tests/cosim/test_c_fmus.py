@@ -218,3 +218,80 @@ def test_an_output_that_turns_nan_stops_the_run_naming_it_and_the_time(c_fmus):
         Master(watched, step=0.1).simulate(0.0, 1.0)
     allowed = Master(watched, step=0.1, allow_nan=True).simulate(0.0, 1.0)
     assert allowed.complete and np.isnan(allowed.values["probe.y"][-1])
+
+
+@pytest.fixture(scope="module")
+def picky_fmus(tmp_path_factory):
+    """AllTypes (tests/cfmus/AllTypes.c) made picky, on its own copy of tests/cfmus/fmu_frame.c:
+
+    * ``Grumbler`` — every call that would return fmi2OK returns fmi2Warning (FMI 2.0: the call succeeded);
+    * ``StrictBooleans`` — b_out is true only where b_in is exactly fmi2True (1), as a C FMU may compare it;
+    * ``SlowSaver`` — fmi2GetFMUstate takes 50 ms."""
+    from c_fmus import SOURCES, build
+
+    dest = tmp_path_factory.mktemp("picky-c-fmus")
+    frame = (SOURCES / "fmu_frame.c").read_text()
+    model = (SOURCES / "AllTypes.c").read_text()
+    grumbler = model.replace('#include "fmu_frame.c"', frame).replace("return fmi2OK;", "return fmi2Warning;")
+    assert "fmi2OK;" not in grumbler
+    strict = model.replace("m->v.b[1] = m->v.b[0];", "m->v.b[1] = m->v.b[0] == fmi2True;")
+    assert strict != model
+    slow = model.replace('#include "fmu_frame.c"', "#include <time.h>\n" + frame.replace(
+        "    memcpy(*state, &m->v, sizeof(Values));\n",
+        "    memcpy(*state, &m->v, sizeof(Values));\n"
+        "    { struct timespec pause = {0, 50000000}; nanosleep(&pause, NULL); }\n"))
+    assert "nanosleep" in slow
+    return {"Grumbler": build("Grumbler", dest, code=grumbler, like="AllTypes"),
+            "SlowSaver": build("SlowSaver", dest, code=slow, like="AllTypes"),
+            "StrictBooleans": build("StrictBooleans", dest, code=strict, like="AllTypes")}
+
+
+def _all_types_run(c_fmus, fmu):
+    """A ramp into ``fmu``'s r_in, an event located where r_out crosses 0.35 (state saved, restored, freed), a
+    start value of every type, and a String and a Boolean bound from a plain AllTypes before the run."""
+    from harness.cosim.master import ParameterBinding
+
+    starts = {"i_in": 7, "e_in": 2, "b_in": False, "s_in": "own"}
+    system = System([Instance("ramp", c_fmus["Ramp"]), Instance("source", c_fmus["AllTypes"], {"b_in": True}),
+                     Instance("types", fmu, starts)],
+                    connections=[Connection("ramp.y", "types.r_in")],
+                    indicators=[EventIndicator("types.r_out", level=0.35)],
+                    bindings=[ParameterBinding("source.s_out", "types.s_in")])
+    return Master(system, step=0.1, tolerance=1e-9).simulate(0.0, 0.5)
+
+
+def test_an_fmu_answering_every_call_with_a_warning_runs_as_one_answering_ok(c_fmus, picky_fmus):
+    """fmi2Warning is a success (FMI 2.0, 2.1.3): every get, set and state call of the master accepts it."""
+    plain, grumbling = (_all_types_run(c_fmus, fmu) for fmu in (c_fmus["AllTypes"], picky_fmus["Grumbler"]))
+    assert grumbling.complete and grumbling.error is None
+    assert [e.time for e in grumbling.statistics.events] == [e.time for e in plain.statistics.events] \
+        == [pytest.approx(0.4, abs=1e-6)]  # r_out holds r_in of the step's start
+    for name in ("time", "types.r_out", "types.i_out", "types.e_out", "types.b_out", "types.s_out"):
+        assert list(grumbling.values[name]) == list(plain.values[name]), name
+
+
+def test_a_string_bound_before_the_run_is_the_sources_text(c_fmus):
+    """The binding sets types.s_in from source.s_out ("start", AllTypes' own start) over its start value "own"."""
+    values = _all_types_run(c_fmus, c_fmus["AllTypes"]).values
+    assert list(values["types.s_out"]) == ["start", *["start"] * (len(values) - 1)]
+    assert set(values["types.s_out"]) == {"start"} and values["types.i_out"][-1] == 7
+
+
+def test_a_boolean_is_set_as_fmi2true_exactly(c_fmus, picky_fmus):
+    """FMI 2.0 defines fmi2True as 1: an FMU comparing its input with it sees true for True."""
+    system = System([Instance("a", picky_fmus["StrictBooleans"], {"b_in": True}),
+                     Instance("b", picky_fmus["StrictBooleans"])], connections=[Connection("a.b_out", "b.b_in")])
+    values = Master(system, step=0.1).simulate(0.0, 0.3).values
+    assert list(values["a.b_out"]) == [False, True, True, True]
+    assert list(values["b.b_out"]) == [False, False, True, True]
+
+
+def test_a_profiled_run_times_the_state_saves_too(c_fmus, picky_fmus):
+    """Profiling times every FMU call of the loop: SlowSaver's fmi2GetFMUstate (50 ms, at least once before the
+    event's rollback) is in its FMU time."""
+    system = System([Instance("ramp", c_fmus["Ramp"]), Instance("types", picky_fmus["SlowSaver"])],
+                    connections=[Connection("ramp.y", "types.r_in")],
+                    indicators=[EventIndicator("types.r_out", level=0.35)])
+    statistics = Master(system, step=0.1, profile=True).simulate(0.0, 0.5).statistics
+    assert statistics.rollbacks >= 1
+    assert statistics.fmu_seconds["types"] >= 0.05 > statistics.fmu_seconds["ramp"]
