@@ -306,3 +306,68 @@ def test_an_fmu_that_ends_the_simulation_at_the_end_of_its_step_keeps_its_last_r
     assert result.values["time"][-1] == pytest.approx(1.0) and result.values["stair.counter"][-1] == 10
     theirs = simulate_fmu(str(c_fmus["Stair"]), stop_time=3.0, output_interval=0.1)
     assert theirs["time"][-1] == pytest.approx(1.0) and theirs["counter"][-1] == 10
+
+
+# --- FMI 3.0 calls answered with a warning, profiled, read in batches -----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def grumbler3(tmp_path_factory):
+    """AllTypes3 whose every call that would return fmi3OK returns fmi3Warning (FMI 3.0: the call succeeded),
+    built from a copy of tests/cfmus/ with fmu3_frame.c and AllTypes3.c changed so."""
+    import shutil
+
+    import c_fmus3
+
+    sources = tmp_path_factory.mktemp("grumbler3-sources")
+    for name in ("fmu3_frame.c", "AllTypes3.c"):
+        text = (c_fmus3.SOURCES / name).read_text()
+        assert "fmi3OK" in text
+        (sources / name).write_text(text.replace("fmi3OK", "fmi3Warning"))
+    for other in c_fmus3.SOURCES.iterdir():
+        if not (sources / other.name).exists():
+            shutil.copy(other, sources / other.name)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(c_fmus3, "SOURCES", sources)
+        return c_fmus3.build("AllTypes3", tmp_path_factory.mktemp("grumbler3"), identifier="Grumbler3")
+
+
+def _types3_run(c_fmus, fmu, profile=False):
+    starts = {f"{name}_in": value for name, value in FMI3_VALUES.items() if name != "float64"}
+    system = System([Instance("ramp", c_fmus["Ramp"]), Instance("types", fmu, starts)],
+                    connections=[Connection("ramp.y", "types.float64_in")],
+                    indicators=[EventIndicator("types.float64_out", level=0.35)])
+    return Master(system, step=0.1, tolerance=1e-9, profile=profile).simulate(0.0, 0.5)
+
+
+def test_an_fmi3_fmu_answering_every_call_with_a_warning_runs_as_one_answering_ok(c_fmus, c_fmus3, grumbler3):
+    """fmi3Warning is a success: every get, set (Binary too) and state call of the master accepts it."""
+    plain, grumbling = (_types3_run(c_fmus, fmu) for fmu in (c_fmus3["AllTypes3"], grumbler3))
+    assert grumbling.complete and grumbling.error is None
+    assert [e.time for e in grumbling.statistics.events] == [e.time for e in plain.statistics.events] \
+        == [pytest.approx(0.35, abs=1e-6)]
+    assert grumbling.statistics.rollbacks == plain.statistics.rollbacks >= 1
+    for name in plain.values.dtype.names:
+        assert list(grumbling.values[name]) == list(plain.values[name]), name
+    assert grumbling.values["types.binary_out"][-1] == FMI3_VALUES["binary"].hex()
+
+
+def test_a_profiled_fmi3_run_spends_less_time_in_its_fmus_than_it_took(c_fmus, c_fmus3):
+    import time
+
+    started = time.perf_counter()
+    statistics = _types3_run(c_fmus, c_fmus3["AllTypes3"], profile=True).statistics
+    took = time.perf_counter() - started
+    assert 0 < statistics.fmu_seconds["types"] < took and statistics.fmu_calls["types"] > 0
+
+
+def test_fmi3_outputs_of_one_type_apart_in_the_batch_are_all_read(c_fmus, c_fmus3):
+    """ball.der_h (a Float64 local, connected) is read with the outputs after bounces (Int32): the Float64s h, v
+    and der_h are one batch at positions that are not consecutive."""
+    system = System([Instance("ball", c_fmus3["BouncingBall3NoEarlyReturn"]), Instance("gain", c_fmus["Gain"])],
+                    connections=[Connection("ball.der_h", "gain.u")])
+    values = Master(system, step=0.01).simulate(0.0, 0.3).values
+    exact = np.array([ball_state(t)[:2] for t in values["time"]])
+    assert np.max(np.abs(values["ball.h"] - exact[:, 0])) <= CS_TOLERANCE
+    assert np.max(np.abs(values["ball.v"] - exact[:, 1])) <= CS_TOLERANCE
+    assert np.allclose(values["gain.y"], 2.0 * values["ball.v"], rtol=0, atol=1e-12)  # der_h = v, fed through
