@@ -22,6 +22,58 @@ def test_the_instance_name_an_fmu_puts_before_its_message_is_shown_once():
     assert str(LogMessage("a", 0, "", "ab: not a prefix")) == "[OK] a: ab: not a prefix"
 
 
+def test_a_logged_message_cannot_be_changed_afterwards():
+    import dataclasses
+
+    message = LogMessage("ball", 3, "logStatusError", "h is negative")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        message.message = "fine"
+    assert {message, LogMessage("ball", 3, "logStatusError", "h is negative")} == {message}
+
+
+def test_the_log_hands_each_message_to_its_echo_and_keeps_it_without_one():
+    from harness.cosim.fmi_log import FmiLog
+
+    seen = []
+    echoed, quiet = FmiLog(echo=seen.append), FmiLog()
+    first, second = LogMessage("a", 1, "w", "one"), LogMessage("b", 0, "", "two")
+    for message in (first, second):
+        echoed.add(message)
+        quiet.add(message)
+    assert seen == echoed.messages == quiet.messages == [first, second]
+
+
+def test_problems_leave_out_pythonfmus_reasonless_fatal_after_the_instances_own_error():
+    """PythonFMU's "Fatal py exception encountered" after an ERROR or FATAL of the same instance says nothing
+    more; before one it is all there is and is kept; OK messages never are problems."""
+    from harness.cosim.fmi_log import FmiLog
+
+    log = FmiLog()
+    fatal = "Fatal py exception encountered: [doStep] PyObject_CallMethod unknown error"
+    messages = [LogMessage("b", 4, "logStatusFatal", fatal),  # nothing explained yet: kept
+                LogMessage("a", 1, "logStatusWarning", "slow"), LogMessage("a", 3, "logStatusError", "h < 0"),
+                LogMessage("a", 4, "logStatusFatal", fatal),  # after a's error: left out
+                LogMessage("b", 4, "logStatusFatal", fatal),  # after b's first fatal: left out
+                LogMessage("a", 0, "", "fine"), LogMessage("a", 2, "logStatusDiscard", "later")]
+    for message in messages:
+        log.add(message)
+    assert log.problems() == [messages[0], messages[1], messages[2], messages[6]]
+    assert log.problems("a") == [messages[1], messages[2], messages[6]]
+    assert log.problems("b") == [messages[0]]
+
+
+def test_an_instance_that_logs_fatal_is_marked_so_and_an_error_does_not():
+    """FMI: after fmiXFatal no call is allowed on the instance; the relay of its log remembers it."""
+    from harness.cosim.fmi_log import FmiLog, LogRelay
+
+    log = FmiLog()
+    erring, dying = LogRelay(log), LogRelay(log)
+    erring.log(b"a", 3, b"logStatusError", b"bad")
+    dying.log(b"b", 4, b"logStatusFatal", "worse")
+    assert (erring.fatal, dying.fatal) == (False, True)
+    assert [str(m) for m in log.messages] == ["[ERROR] a: bad", "[FATAL] b: worse"]
+
+
 def test_a_failure_reads_as_one_sentence(c_fmus):
     """main said "failed with status 2 (discard).; FMU log: ..." (FMPy's full stop, then ours)."""
     from harness.cosim.instances.fmi2_cs import Fmi2CoSimulation as _Slave
