@@ -59,8 +59,12 @@ def test_two_inputs_may_be_one_file_but_an_output_may_not_be_an_input(tmp_path):
     fmu, out = tmp_path / "a.fmu", tmp_path / "run.csv"
     fmu.write_text("zip")
     check_distinct([(out, "--output")], [(fmu, "first FMU"), (fmu, "second FMU")])
-    with pytest.raises(OutputPathError, match="--output and first FMU are the same file"):
+    with pytest.raises(OutputPathError, match=f"^--output and first FMU are the same file '{fmu}'; give each"):
         check_distinct([(fmu, "--output")], [(fmu, "first FMU")])
+    os.link(fmu, tmp_path / "b.fmu")
+    with pytest.raises(OutputPathError, match=f"^--output and first FMU are the same file \\('{fmu}' and "
+                                              f"'{tmp_path / 'b.fmu'}'\\); give each output a file of its own$"):
+        check_distinct([(tmp_path / "b.fmu", "--output")], [(fmu, "first FMU")])
 
 
 def test_without_pathconf_a_name_may_have_255_bytes(tmp_path, monkeypatch):
