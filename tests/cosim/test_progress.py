@@ -94,3 +94,21 @@ def test_simulate_shows_the_bar_on_a_terminal_only(c_fmus, tmp_path):
     took = time.monotonic() - started
     assert b"t = " in shown and b" of 1 s [" in shown, (took, shown)
     assert out.decode().startswith("wrote ")
+
+
+def test_the_bar_counts_simulated_time_from_the_runs_start_and_redraws_five_times_a_second():
+    """A run from 2 to 12 s on a clock that reads 100 s at its start, 0.1 s simulated per 0.05 s (5 s in all):
+    the bar appears once 1 s has passed, at t = 2 of 10 s, is redrawn every 0.2 s."""
+    clock, screen = Clock(), Terminal()
+    clock.now = 100.0
+    line = ProgressLine(2.0, 12.0, screen, clock=clock)
+    shown = []
+    for n in range(1, 101):
+        clock.now = 100.0 + 0.05 * n
+        line(2.0 + 0.1 * n)
+        shown.append(line.bar is not None)
+    assert shown.index(True) == 19  # the 20th step: 1.0 s
+    text = screen.getvalue()
+    assert "t = 2 of 10 s" in text and "of 14" not in text and "t = 4 of" not in text
+    assert 16 <= text.count("t = ") <= 22  # 4 s of bar, redrawn every 0.2 s (every 4th or 5th step, in floats)
+    line.close()
