@@ -125,9 +125,22 @@ TESTS = {
     "harness/cosim/experiment.py": (["tests/cosim/test_experiment.py", "-k",  # the command-line runs second
                                      "not first_run and not told and not names_where and not ssp"],
                                     ["tests/cosim/test_experiment.py"]),
+    "harness/cosim/fmi_log.py": (["tests/cosim/test_messages.py"],
+                                 ["tests/cosim/test_messages.py", "tests/cosim/test_master_edges.py",
+                                  "tests/cosim/test_c_fmus.py", "tests/cosim/test_c_fmus3.py",
+                                  "tests/test_plant_fmu.py"]),
+    "harness/cosim/delay.py": (["tests/cosim/test_delay.py"],
+                               ["tests/cosim/test_delay.py", "tests/test_sweep_outcomes.py", "-k", "latency"]),
+    "harness/cosim/outputs.py": (["tests/cosim/test_output_files.py"],
+                                 ["tests/cosim/test_output_files.py", "tests/test_outputs.py"]),
+    "harness/cosim/progress.py": (["tests/cosim/test_progress.py", "-k", "not terminal_only"],
+                                  ["tests/cosim/test_progress.py"]),
+    "harness/cosim/exit_guard.py": (["tests/test_exit.py"], []),
     "harness/cosim/watchdog.py": (HANGS, ["tests/test_hardening.py", "tests/cosim/test_progress.py"]),
     "harness/cosim/instances/model_exchange.py": (ME_FAST, ME),
     "harness/cosim/instances/integrators.py": (ME_FAST, ME),
+    "harness/cosim/instances/fmi2_access.py": (MASTER_FAST, MASTER),  # every FMI 2.0 read and write
+    "harness/cosim/instances/fmi3_access.py": (FMI3_FAST, FMI3),
     "harness/cosim/instances/fmi3_*.py": (FMI3_FAST, FMI3),
     # what an instance does when it is closed decides whether the next run can reuse it
     "harness/cosim/instances/base.py": (MASTER_FAST, [*MASTER, *(f"tests/cosim/test_reuse.py::{name}" for name in (
