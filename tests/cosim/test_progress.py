@@ -7,6 +7,7 @@ import fcntl
 import io
 import os
 import pty
+import re
 import select
 import struct
 import subprocess
@@ -112,3 +113,41 @@ def test_the_bar_counts_simulated_time_from_the_runs_start_and_redraws_five_time
     assert "t = 2 of 10 s" in text and "of 14" not in text and "t = 4 of" not in text
     assert 16 <= text.count("t = ") <= 22  # 4 s of bar, redrawn every 0.2 s (every 4th or 5th step, in floats)
     line.close()
+
+
+def test_a_run_expected_to_take_3_5_s_shows_the_bar_and_one_of_2_5_s_does_not():
+    """The bar appears for runs that take longer than 3 s in all (LONGER_THAN), judged at their pace."""
+    for seconds_per_step, shown in ((3.5 / 1000, True), (2.5 / 1000, False)):
+        clock, screen = Clock(), Terminal()
+        line = ProgressLine(0.0, 1.0, screen, clock=clock)
+        for n in range(1, 400):
+            clock.now += seconds_per_step
+            line(n / 1000)
+        assert (line.bar is not None) == shown, seconds_per_step
+        line.close()
+
+
+def test_a_call_at_the_start_or_at_the_end_of_a_slow_run_draws_nothing():
+    """A slow initialization (the first call at t = start after 1.5 s) and a run of one 5-s step (its only call
+    at t = stop): no bar, and no division by the zero progress at the start."""
+    clock, screen = Clock(), Terminal()
+    line = ProgressLine(0.0, 1.0, screen, clock=clock)
+    clock.now = 1.5
+    line(0.0)
+    clock.now = 5.0
+    line(1.0)
+    assert line.bar is None and screen.getvalue() == ""
+
+
+def test_the_first_bar_shows_where_the_run_is_and_the_time_left_at_its_average_pace():
+    """A run from 2 to 12 s shown after 1 s at t = 4: 2 of 10 s done, 8 s left at 2 s of simulated time per
+    second, drawn at 2 s done (never beyond it), and the bar is cleared when the run ends (no line left)."""
+    clock, screen = Clock(), Terminal()
+    line = ProgressLine(2.0, 12.0, screen, clock=clock)
+    clock.now = 1.0
+    line(4.0)
+    text = screen.getvalue()
+    assert re.findall(r"t = ([0-9.]+) of", text) and set(re.findall(r"t = ([0-9.]+) of", text)) == {"2"}, text
+    assert "[00:01<00:04]" in text, text
+    line.close()
+    assert not screen.getvalue().endswith("\n")
