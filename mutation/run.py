@@ -69,6 +69,8 @@ ME = [*ME_FAST[:3], "tests/test_forms.py", "tests/cosim/test_messages.py", "test
 FMI3_FAST = ["tests/cosim/test_master_fmi3_me.py", "tests/cosim/test_model_exchange_edges.py",
              "tests/cosim/test_master_edges.py", "tests/cosim/test_c_fmus3.py", "-k", "not cli and not usage_errors"]
 FMI3 = [*FMI3_FAST[:4], "tests/test_forms.py", "tests/cosim/test_messages.py"]
+SWEEP_API = ["tests/cosim/test_sweep_specs.py", "tests/cosim/test_sweep.py"]
+SWEEP_MORE = ["tests/cosim/test_sweep_generic.py", "tests/cosim/test_sweep_crash.py", "tests/test_sweep_cli.py"]
 TESTS = {
     "fmu_src/plant/contact_plant_physics.py": (["tests/test_plant_physics.py"], PLANT),
     "fmu_src/plant/contact_plant_roots.py": (["tests/test_roots.py"], ["tests/test_roots.py", *PLANT]),
@@ -99,8 +101,17 @@ TESTS = {
                                    ["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py",
                                     "tests/cosim/test_archive.py", "tests/cosim/test_master_edges.py",
                                     "tests/cosim/test_c_fmus.py", "tests/test_cosimulation.py"]),
-    "harness/cosim/sweep.py": (["tests/cosim/test_sweep_specs.py"],
-                               ["tests/cosim/test_sweep_specs.py", "tests/cosim/test_sweep.py"]),
+    # the sweeps: the Python API with one worker first (the command-line runs and the pools of two second)
+    "harness/cosim/sweep.py": ([*SWEEP_API, "-k", "not cli and not bench and not two_dimensional and not killing"],
+                               [*SWEEP_API, *SWEEP_MORE]),
+    "harness/cosim/sweep_workers.py": (["tests/cosim/test_sweep.py", "tests/cosim/test_sweep_crash.py"],
+                                       ["tests/cosim/test_sweep.py", "tests/cosim/test_sweep_crash.py",
+                                        "tests/test_sweep_cli.py", "tests/cosim/test_sweep_dask.py"]),
+    "harness/cosim/sweep_map.py": (["tests/cosim/test_sweep_map.py", "tests/test_sweep_report.py"],
+                                   ["tests/cosim/test_sweep_map.py", "tests/test_sweep_report.py",
+                                    "tests/cosim/test_sweep_generic.py"]),
+    "harness/cosim/sweep_outcomes.py": (["tests/cosim/test_sweep_generic.py", "-k", "hand_made"],
+                                        ["tests/cosim/test_sweep_generic.py"]),
     "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"], []),
     "harness/cosim/events.py": (["tests/cosim/test_master_events.py"],
                                 ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py"]),

@@ -125,6 +125,46 @@ def test_resume_runs_only_the_missing_scenarios(source, tmp_path):
     assert again.ran == 0
 
 
+def test_resume_reads_back_a_column_of_true_and_false(source, tmp_path):
+    values = scenario_values([parse_vary("event_location", "on,off"), parse_vary("plant.k", "100,100.1")])
+    output = tmp_path / "sweep.csv"
+    first = sweep(source, values, contact_outcomes, Settings(), output, workers=1)
+    lines = output.read_text().splitlines(keepends=True)
+    output.write_text(lines[0] + lines[1] + lines[3])  # scenarios 0 (on) and 2 (off) kept
+    resumed = sweep(source, values, contact_outcomes, Settings(), output, workers=1, resume=True)
+    assert resumed.ran == 2
+    assert [row["event_location"] for row in resumed.rows] == [True, True, False, False]
+    assert [row["wall_time"] for row in resumed.rows][::2] == [first.rows[0]["wall_time"], first.rows[2]["wall_time"]]
+
+
+def test_the_nominal_of_a_relative_change_is_that_instances_start_value(built_fmus):
+    from harness.cosim.sweep import SweepSpecError, nominal_value
+
+    source = ApproachAndTouchSource(4, {"plant.k": 120.0}, str(built_fmus["ContactPlant"]),
+                                    str(built_fmus["BangBangController"]))
+    assert nominal_value(source, Settings(), "plant.k") == 120.0  # the system's start value
+    assert nominal_value(source, Settings(), "plant.delta") == 0.1  # the FMU's (the controller has no delta)
+    assert nominal_value(source, Settings(), "controller.Fd") == 5.0
+    assert nominal_value(source, Settings(step=0.02), "step") == 0.02
+    with pytest.raises(SweepSpecError, match="--vary-rel ctrl.Fd: no instance 'ctrl'"):
+        nominal_value(source, Settings(), "ctrl.Fd")
+
+
+def test_a_scenario_that_fails_is_told_by_its_message_and_an_unexpected_error_by_its_type_too(source):
+    from harness.cosim.sweep import run_scenario
+
+    failed = run_scenario(source, Settings(), 3, {"plant.m": -1.0}, contact_outcomes)
+    assert failed["scenario"] == 3 and failed["status"] == "failed" and failed["do_steps"] is None
+    assert not failed["message"].startswith(("MasterError", "FMUError", "ValueError")), failed["message"]
+
+    def broken(result):
+        raise ZeroDivisionError("float division by zero")
+
+    broken.columns = {"x": float}
+    row = run_scenario(source, Settings(), 0, {"plant.k": 100.0}, broken)
+    assert row["message"] == "ZeroDivisionError: float division by zero" and row["x"] is None
+
+
 def test_event_location_off_and_step_are_master_options(source):
     values = scenario_values([parse_vary("event_location", "on,off"), parse_vary("step", "0.01")])
     result = sweep(source, values, contact_outcomes, workers=1)

@@ -11,7 +11,10 @@ import pytest
 
 from harness.cosim.sweep import (
     Samples,
+    SweepRunError,
     SweepSpecError,
+    check_scheduler_address,
+    connect,
     parse_sample,
     parse_vary,
     parse_vary_rel,
@@ -29,10 +32,16 @@ def test_grid_includes_both_ends_and_has_count_values():
     assert np.allclose(np.diff(axis.values), 0.5)
 
 
+def test_a_grid_of_one_value_is_its_from():
+    assert parse_vary("plant.k", "90:110:1").values == (90.0,)
+    assert parse_vary_rel("plant.k", "-5%:+5%:1", lambda name: 100.0)[0].values == (95.0,)
+
+
 def test_list_keeps_the_given_values_in_order():
     assert parse_vary("plant.k", "99.9,100,100.1").values == (99.9, 100.0, 100.1)
     assert parse_vary("strategy", "1,2,3,4").values == (1, 2, 3, 4)
     assert parse_vary("event_location", "on,off").values == (True, False)
+    assert parse_vary("event_location", "ON, true,1,Off,FALSE, 0").values == (True, True, True, False, False, False)
 
 
 def test_relative_changes_one_axis_per_name_around_the_nominal():
@@ -103,8 +112,18 @@ def test_bad_relative_and_sample_specs():
         parse_sample("plant.k", "110:90")
     with pytest.raises(SweepSpecError, match="normal:MEAN:SD"):
         parse_sample("plant.k", "gauss:1:2")
+    with pytest.raises(SweepSpecError, match="--sample plant.k normal:1:0: SD must be > 0"):
+        parse_sample("plant.k", "normal:1:0")
     with pytest.raises(SweepSpecError, match="plant.k varied twice"):
         scenario_values([parse_vary("plant.k", "1,2"), parse_vary("plant.k", "3")])
+
+
+@pytest.mark.parametrize("call", [check_scheduler_address, connect])
+def test_a_scheduler_without_dask_installed_says_how_to_install_it(monkeypatch, call):
+    for name in ("distributed", "distributed.comm", "distributed.comm.registry"):
+        monkeypatch.setitem(sys.modules, name, None)  # import distributed... raises ImportError
+    with pytest.raises(SweepRunError, match=r"^--scheduler needs Dask: pip install -e '\.\[dask\]'$"):
+        call("tcp://127.0.0.1:8786")
 
 
 def _cli(*args, cwd):
