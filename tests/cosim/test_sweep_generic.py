@@ -40,6 +40,48 @@ def test_outcomes_on_hand_made_rows():
         parse_outcome("final")
 
 
+def test_outcome_types_follow_the_variable_and_the_refusals_name_the_text():
+    from harness.cosim.sweep_outcomes import outcome
+
+    assert outcome("final", "a.n", "Integer") == Outcome("final", "a.n", int)
+    assert outcome("max", "a.on", "Boolean").kind_of_value is bool
+    assert outcome("final", "a.mode", "Enumeration").kind_of_value is int
+    assert outcome("final", "a.label", "String").kind_of_value is str  # the last value of a String is allowed
+    assert outcome("min", "a.x", "Real").kind_of_value is float and outcome("min", "a.x", None).kind_of_value is float
+    assert outcome("events", "a.z", "Real") == Outcome("events", "a.z", int)  # a count, whatever the indicator is
+    assert outcome("first_event", "a.z", "Integer") == Outcome("first_event", "a.z", float)  # a time
+    for kind in ("min", "max"):
+        with pytest.raises(OutcomeSpecError, match=f"^--outcome {kind}:a.label: a.label is a String; allowed for it: "
+                                                   "final$"):
+            outcome(kind, "a.label", "String")
+    assert parse_outcome("  max:  ball.h ") == ("max", "ball.h")
+    with pytest.raises(OutcomeSpecError, match="--outcome 'final:': no name after the colon; allowed: KIND:"):
+        parse_outcome("final:")
+    with pytest.raises(OutcomeSpecError, match="--outcome 'events: ': no name after the colon"):
+        parse_outcome("events: ")
+    with pytest.raises(OutcomeSpecError, match=r"^--outcome 'maximum:h': no kind 'maximum' \(close: max\); allowed: "
+                                               r"KIND:INSTANCE.VAR \(KIND: final, min, max, events, first_event\), "
+                                               r"or events$"):
+        parse_outcome("maximum:h")
+    with pytest.raises(OutcomeSpecError, match=r"no kind 'mix' \(close: min, max\)"):
+        parse_outcome("mix:h")
+    with pytest.raises(OutcomeSpecError, match=r"no kind 'minax' \(close: min, max\);"):  # two at most (final too)
+        parse_outcome("minax:h")
+    with pytest.raises(OutcomeSpecError, match=r"^--outcome 'average:h': no kind 'average'; allowed"):
+        parse_outcome("average:h")
+
+
+def test_outcomes_of_a_run_without_events():
+    values = np.zeros(3, dtype=[("time", float), ("a.x", float), ("a.n", np.int64)])
+    values["time"], values["a.x"], values["a.n"] = [0, 1, 2], [2.0, -1.0, 0.5], [3, 4, 5]
+    measure = Outcomes((Outcome("first_event", "a.x"), Outcome("events", "a.x", int), Outcome("events", None, int),
+                        Outcome("min", "a.n", int), Outcome("max", "a.x"), Outcome("final", "a.n", int)))
+    row = measure(SimulationResult(values, Statistics({}, events=[]), []))
+    assert math.isnan(row.pop("first_event(a.x)"))
+    assert row == {"events(a.x)": 0, "events": 0, "min(a.n)": 3, "max(a.x)": 2.0, "final(a.n)": 5}
+    assert type(row["min(a.n)"]) is int and type(row["max(a.x)"]) is float  # plain Python values for the table
+
+
 def run(*args, cwd):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.run([sys.executable, "-m", "harness.cosim", "sweep", *args, "--no-progress", "--workers", "1"],
