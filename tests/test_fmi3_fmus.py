@@ -476,14 +476,58 @@ def test_model_exchange_switches_at_contact_plus_each_switch_time(fmi3, tmp_path
     assert int(result["phase"][-1]) == 4 and result["next_event_time"][-1] == math.inf
 
 
-def test_co_simulation_is_the_fmi2_controller(fmi2, fmi3, tmp_path):
-    rows = [(0.0, 0.0), (0.2, 0.0), (0.2, 2.0), (1.5, 2.0)]  # the README's fc.csv
-    results = run_fmpy(tmp_path, *({**job(fmu, "CoSimulation", stop_time=1.5, output_interval=0.001),
+CONTROLLER_COLUMNS = ("Q", "phase", "next_event_time", "t_contact", "v_approach", "t1", "t2", "t3")
+
+
+@pytest.mark.parametrize("strategy", [0, 1, 2, 3, 4])
+@pytest.mark.parametrize("rows", [[(0.0, 0.0), (0.2, 0.0), (0.2, 2.0), (1.5, 2.0)],  # the README's fc.csv
+                                  [(0.0, 2.0), (1.5, 2.0)]],  # in contact from the start
+                         ids=["contact-at-0.2", "contact-at-0"])
+def test_co_simulation_is_the_fmi2_controller(fmi2, fmi3, tmp_path, strategy, rows):
+    """Every output and calculated parameter, row for row, for each strategy."""
+    results = run_fmpy(tmp_path, *({**job(fmu, "CoSimulation", stop_time=1.5, output_interval=0.001,
+                                          start_values={"strategy": strategy}, output=list(CONTROLLER_COLUMNS)),
                                     "input": rows, "input_name": "Fc"}
                                    for fmu in (fmi2["BangBangController"], fmi3["BangBangController"])))
     old, new = results
-    for name in ("time", "Q", "phase", "next_event_time", "t_contact"):
+    for name in ("time", *CONTROLLER_COLUMNS):
         assert np.array_equal(old[name].astype(float), new[name].astype(float)), name
+    assert (old["v_approach"][-1] > 0) == (strategy > 0)
+
+
+CONTROLLER_LATE_AND_RESTORED = """
+import json, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave
+path = sys.argv[1]
+md = read_model_description(path)
+refs = {v.name: v.valueReference for v in md.modelVariables}
+slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier)
+slave.instantiate(loggingOn=True)
+slave.enterInitializationMode()
+slave.setFloat64([refs["Fc"]], [2.0])
+slave.exitInitializationMode()
+names = ["Q", "next_event_time", "t_contact"]
+state = slave.getFMUState()
+first = slave.getFloat64([refs[n] for n in names])
+slave.doStep(0.0, 0.2)
+after = slave.getFloat64([refs[n] for n in names])
+slave.setFMUState(state)
+again = slave.getFloat64([refs[n] for n in names])
+t1 = slave.getFloat64([refs["t1"]])[0]
+print("REPORT " + json.dumps({"first": first, "after": after, "again": again, "t1": t1}), flush=True)
+"""
+
+
+def test_the_fmi3_controller_warns_of_a_switch_stepped_over_and_restores_its_state(fmi3):
+    """In contact from the start, one step of 0.2 s passes over t1: the warning says how late it comes
+    (0.2 - t1 s); the state saved before the step restores the outputs there."""
+    done = subprocess.run([sys.executable, "-c", CONTROLLER_LATE_AND_RESTORED, str(fmi3["BangBangController"])],
+                          capture_output=True, text=True, timeout=120)
+    report = json.loads(done.stdout.split("REPORT ", 1)[1])
+    assert report["again"] == report["first"] != report["after"], report
+    late = f"passes over the switch at t = {report['t1']!r}; it is applied {0.2 - report['t1']:.3g} s late"
+    assert late in done.stdout, done.stdout
 
 
 def test_co_simulation_takes_the_time_from_the_host(fmi3, tmp_path):
