@@ -201,6 +201,8 @@ BAD = {
     "map .txt": (lambda d: ["--map", d / "x.txt"], "--map '{d}/x.txt' has suffix '.txt'; allowed: .png, .pdf, .svg"),
     "map folder": (lambda d: ["--map", (d / "maps", (d / "maps").mkdir())[0]], "--map '{d}/maps' is a folder"),
     "map without suffix": (lambda d: ["--map", d / "map"], "--map '{d}/map' has no suffix"),
+    "start value not a number": (lambda d: ["--start-values", "plant.m", "abc"],
+                                 "start value plant.m='abc' is not a number"),
     "latency inf": (lambda d: ["--latency", "inf"], "--latency: 'inf': must be a finite number"),
     "stop time inf": (lambda d: ["--stop-time", "inf"], "--stop-time: 'inf': must be a finite number"),
     "stop time 1e-13": (lambda d: ["--stop-time", "1e-13"], "the master takes no step in so short a run"),

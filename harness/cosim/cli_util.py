@@ -22,7 +22,7 @@ def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None 
             f"--start-values takes NAME VALUE pairs; {tokens[-1]!r} has no value"
         )
     values: dict[str, float] = {}
-    texts: dict[str, str] = {}
+    given: dict[str, str] = {}
     for name, text in zip(tokens[::2], tokens[1::2]):
         if allowed is not None and name not in allowed:
             import difflib
@@ -31,10 +31,10 @@ def parse_start_values(tokens: list[str] | None, allowed: dict[str, str] | None 
             close = difflib.get_close_matches(name, list(allowed), n=3, cutoff=0.6)
             hint = f" (close: {', '.join(close)})" if close else ""
             raise argparse.ArgumentTypeError(f"unknown start value {name!r}{hint}; allowed names: {known}")
-        if name in texts:
-            raise argparse.ArgumentTypeError(f"start value {name} is given twice ({texts[name]} and {text}); "
+        if name in given:
+            raise argparse.ArgumentTypeError(f"start value {name} is given twice ({given[name]} and {text}); "
                                              "give each once")
-        texts[name] = text
+        given[name] = text
         if booleans and text.lower() in ("true", "false"):
             values[name] = text.lower() == "true"
             continue
