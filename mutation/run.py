@@ -122,6 +122,24 @@ TESTS = {
     "harness/cosim/instances/model_exchange.py": (ME_FAST, ME),
     "harness/cosim/instances/integrators.py": (ME_FAST, ME),
     "harness/cosim/instances/fmi3_*.py": (FMI3_FAST, FMI3),
+    # the command lines: in-process tests of the parsing first, then usage errors as a user meets them
+    "harness/cosim/cli_util.py": (["tests/cosim/test_cli_util.py", "tests/test_help_texts.py",
+                                   "tests/test_hardening.py::test_boolean_start_values_are_words_or_0_and_1_on_the_"
+                                   "command_line"],
+                                  ["tests/cosim/test_cli_util.py", "tests/test_cli.py", "tests/test_vocabulary.py"]),
+    "harness/cosim/system_cli.py": (["tests/cosim/test_system_cli.py", "tests/cosim/test_cli_generic.py", "-k",
+                                     "bad_specs or event_specs or plain or string"],
+                                    ["tests/cosim/test_system_cli.py", "tests/cosim/test_cli_generic.py",
+                                     "tests/cosim/test_connections.py", "tests/test_vocabulary.py"]),
+    "harness/cosim/simulate_cli.py": (["tests/cosim/test_simulate_cli.py", "tests/cosim/test_cli_generic.py"],
+                                      ["tests/cosim/test_simulate_cli.py", "tests/cosim/test_cli_generic.py",
+                                       "tests/cosim/test_experiment.py", "tests/test_cli.py",
+                                       "tests/test_vocabulary.py", "tests/cosim/test_messages.py"]),
+    "harness/cosim/sweep_cli.py": (["tests/cosim/test_sweep_cli_generic.py", "tests/cosim/test_sweep_generic.py"],
+                                   ["tests/cosim/test_sweep_cli_generic.py", "tests/cosim/test_sweep_generic.py",
+                                    "tests/test_sweep_cli.py", "tests/test_vocabulary.py"]),
+    "harness/cosim/__main__.py": (["tests/cosim/test_cli_generic.py", "-k", "engines_own or version"],
+                                  ["tests/cosim/test_cli_generic.py", "tests/test_vocabulary.py"]),
     # what an instance does when it is closed decides whether the next run can reuse it
     "harness/cosim/instances/base.py": (MASTER_FAST, [*MASTER, *(f"tests/cosim/test_reuse.py::{name}" for name in (
         "test_a_reset_that_reproduces_a_fresh_instance_is_checked_once_and_reused",
