@@ -79,3 +79,19 @@ def test_the_summary_lists_the_first_20_events_and_counts_the_rest(c_fmus, simul
     status, out, err = simulate("--fmu", f"ball={c_fmus['BouncingBall']}", "--event", "ball.bounces", "--event",
                                 "ball.h@0.001", "--stop-time", "5", "--stats-json", tmp_path / "s.json")
     assert f"  ... and {total - 20} more events (all in {tmp_path / 's.json'})" in out
+
+
+def test_the_figure_title_names_four_watched_outputs_and_counts_the_rest(c_fmus):
+    import argparse
+
+    from harness.cosim.master import EventIndicator, Instance, System
+    from harness.cosim.simulate_cli import _figure_title
+
+    args = argparse.Namespace(fixed_step=False, ssp=None, start_time=0.0, stop_time=1.0, step=0.01)
+    ball = c_fmus["BouncingBall"]
+    for count, tail in ((4, ""), (5, " and 1 more"), (6, " and 2 more")):
+        indicators = [EventIndicator("ball.h", 0, 0.1 * n) for n in range(count)]
+        system = System([Instance("ball", ball)], indicators=indicators)
+        assert _figure_title(args, system, "event location") == (
+            "ball (BouncingBall.fmu, FMI 2.0 CS): 0.0 to 1.0 s, h = 0.01 s, events located on "
+            f"ball.h, ball.h, ball.h, ball.h{tail}")
