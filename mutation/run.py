@@ -93,7 +93,11 @@ TESTS = {
                            ["tests/test_sweep_outcomes.py", "tests/cosim/test_sweep.py"]),
     "harness/cosim/archive.py": (["tests/cosim/test_archive.py"],
                                  ["tests/cosim/test_archive.py", "tests/test_hardening.py"]),
-    "harness/cosim/ssp.py": (["tests/test_ssp.py"], ["tests/test_ssp.py", "tests/test_hardening.py"]),
+    # the SSP reader and writer: their own tests, then every test that names an SSP (the command lines too)
+    "harness/cosim/ssp.py": (["tests/test_ssp.py"],
+                             ["tests/test_ssp.py", "tests/test_hardening.py", "tests/cosim/test_experiment.py",
+                              "tests/cosim/test_cli_generic.py", "tests/cosim/test_sweep_specs.py",
+                              "tests/cosim/test_sweep_generic.py", "tests/cosim/test_messages.py", "-k", "ssp"]),
     "harness/cosim/fmu_cache.py": (["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py", "-k",
                                     "not 2000_scenarios"],  # 38 s of the 45
                                    ["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py",

@@ -299,3 +299,115 @@ def test_the_second_parameter_set_is_designed_for_fixed_step_hosts(tmp_path):
     assert fmpy_values["controller.max_delay"] == repr(2e-3) and len(fmpy_values) == 14
     with pytest.raises(ssp.SspError, match="no parameter set 'fast'.*'strategy4', 'strategy4_fixed_step'"):
         ssp.load_ssp(SHIPPED, extract_to=tmp_path / "c", parameter_set="fast")
+
+
+# --- the reader's and the writer's edges (from the mutation round) -----------------------------------------
+
+
+def shipped_with(tmp_path, old: str, new: str, name: str = "x.ssp"):
+    """A copy of the shipped SSP whose SystemStructure.ssd has ``old`` replaced by ``new`` (once)."""
+    text = ssd_of(SHIPPED).decode()
+    assert old in text
+    return rezip(SHIPPED, tmp_path / name, text.replace(old, new, 1).encode())
+
+
+def test_comments_in_the_elements_and_the_annotation_are_skipped(tmp_path):
+    text = ssd_of(SHIPPED).decode()
+    for old in ("<ssd:Elements>", '<ssc:Annotation type="approach-and-touch-fmu.master">', "<master:Events>"):
+        assert old in text
+        text = text.replace(old, f"{old}<!-- a note -->", 1)
+    read = ssp.load_ssp(rezip(SHIPPED, tmp_path / "noted.ssp", text.encode()), extract_to=tmp_path / "fmus")
+    shipped = ssp.load_ssp(SHIPPED, extract_to=tmp_path / "plain")
+    assert [i.name for i in read.system.instances] == ["plant", "controller"]
+    assert read.system.indicators == shipped.system.indicators and len(read.system.indicators) == 3
+    assert read.system.time_events == ["controller.next_event_time"]
+    assert read.system.event_hints == ["plant.event_time"]
+
+
+def test_an_event_variable_without_an_instance_is_refused(tmp_path):
+    crafted = shipped_with(tmp_path, '<master:StateEvent variable="plant.gap"/>',
+                           '<master:StateEvent variable=".gap"/>')
+    with pytest.raises(ssp.SspError, match=r"StateEvent variable='\.gap'; allowed: instance\.variable"):
+        ssp.load_ssp(crafted, extract_to=tmp_path / "fmus")
+
+
+def test_a_stop_time_equal_to_the_start_time_is_refused(tmp_path):
+    crafted = shipped_with(tmp_path, 'startTime="0.0"', 'startTime="1.0"')
+    with pytest.raises(ssp.SspError, match="stopTime = 1.0 must be after startTime = 1.0"):
+        ssp.load_ssp(crafted, extract_to=tmp_path / "fmus")
+
+
+def test_the_reader_validates_the_ssd_unless_told_not_to(tmp_path):
+    crafted = shipped_with(tmp_path, 'kind="input"', 'kind="sideways"')  # a connector kind the reader ignores
+    with pytest.raises(ssp.SspError, match="x.ssp.*sideways"):
+        ssp.load_ssp(crafted, extract_to=tmp_path / "a")
+    assert [i.name for i in ssp.load_ssp(crafted, extract_to=tmp_path / "b", validate=False).system.instances] == [
+        "plant", "controller"]
+
+
+def test_the_reader_validates_an_ssv_file_unless_told_not_to(tmp_path):
+    binding = '<ssd:ParameterBindings><ssd:ParameterBinding source="resources/late.ssv"/></ssd:ParameterBindings>'
+    target = shipped_with(tmp_path, "    <ssd:Elements>", f"    {binding}\n    <ssd:Elements>")
+    ssv = (b'<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues" '
+           b'name="late"><ssv:Parameters><ssv:Parameter name="plant.k">'  # no version: the schema wants one
+           b'<ssv:Real value="120.0"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>')
+    with zipfile.ZipFile(target, "a") as archive:
+        archive.writestr("resources/late.ssv", ssv)
+    with pytest.raises(ssp.SspError, match="resources/late.ssv: .*version"):
+        ssp.load_ssp(target, extract_to=tmp_path / "a")
+    unchecked = ssp.load_ssp(target, extract_to=tmp_path / "b", validate=False)
+    assert unchecked.system.instances[0].start_values["k"] == 120.0
+
+
+def test_a_failed_read_leaves_the_folder_it_was_given(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("precious")
+    crafted = shipped_with(tmp_path, 'startTime="0.0"', 'startTime="2.0"')
+    with pytest.raises(ssp.SspError, match="must be after startTime"):
+        ssp.load_ssp(crafted, extract_to=mine)
+    assert (mine / "notes.txt").read_text() == "precious"
+
+
+def test_the_fmus_are_extracted_into_a_folder_made_with_its_parents(tmp_path):
+    read = ssp.load_ssp(SHIPPED, extract_to=tmp_path / "not" / "yet")
+    assert read.system.instances[0].fmu == tmp_path / "not" / "yet" / "plant" / "ContactPlant.fmu"
+    assert read.system.instances[0].fmu.read_bytes() == PLANT_FMU.read_bytes()
+
+
+def plant_fmu_with(target, old: bytes, new: bytes):
+    """A copy of the ContactPlant FMU whose modelDescription.xml has ``old`` replaced by ``new``."""
+    with zipfile.ZipFile(PLANT_FMU) as source, zipfile.ZipFile(target, "w") as copy:
+        for name in source.namelist():
+            data = source.read(name)
+            if name == "modelDescription.xml":
+                assert old in data
+                data = data.replace(old, new, 1)
+            copy.writestr(name, data)
+    return target
+
+
+def system_with_plant(plant):
+    system = approach_and_touch_system(2, {"plant.v_start": 1.0})
+    return replace(system, instances=[replace(system.instances[0], fmu=plant), system.instances[1]])
+
+
+def test_a_unit_with_a_factor_and_an_offset_is_written_with_them(tmp_path):
+    plant = plant_fmu_with(tmp_path / "ContactPlant.fmu", b'<BaseUnit m="1"/>',
+                           b'<BaseUnit m="1" factor="0.001" offset="0.5"/>')  # only the plant declares m
+    root = etree.fromstring(ssd_of(ssp.write_ssp(tmp_path / "s.ssp", system_with_plant(plant))))
+    (metre,) = root.iterfind("ssd:Units/ssc:Unit[@name='m']/ssc:BaseUnit", ssp.NSMAP)
+    assert dict(metre.attrib) == {"m": "1", "factor": "0.001", "offset": "0.5"}
+    (newton,) = root.iterfind("ssd:Units/ssc:Unit[@name='N']/ssc:BaseUnit", ssp.NSMAP)
+    assert dict(newton.attrib) == {"kg": "1", "m": "1", "s": "-2"}  # factor 1 and offset 0 are left out
+
+
+def test_a_unit_two_fmus_define_differently_is_refused(tmp_path):
+    """The SSD declares each unit once: the plant's N of 1000 kg m/s2 and the controller's N of 1 kg m/s2
+    cannot both be said (the writer used to keep the last FMU's silently)."""
+    plant = plant_fmu_with(tmp_path / "ContactPlant.fmu", b'<BaseUnit kg="1" m="1" s="-2"/>',
+                           b'<BaseUnit kg="1" m="1" s="-2" factor="1000.0"/>')
+    with pytest.raises(ssp.SspError, match=r"unit 'N' is kg=1 m=1 s=-2 factor=1000.0 in ContactPlant.fmu but "
+                                           r"kg=1 m=1 s=-2 in BangBangController.fmu; an SSP declares each unit once"):
+        ssp.write_ssp(tmp_path / "s.ssp", system_with_plant(plant))
+    assert not (tmp_path / "s.ssp").exists()

@@ -143,7 +143,8 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
         system_node.set("description", description)
     elements = etree.SubElement(system_node, _q(SSD, "Elements"))
     resources: dict[str, Path] = {}
-    units: dict[str, dict] = {}
+    units: dict[str, dict[str, str]] = {}  # unit -> its ssc:BaseUnit attributes
+    defined_by: dict[str, str] = {}  # unit -> the FMU whose UnitDefinitions gave them
     kinds: dict[str, dict[str, str]] = {}
     for instance in system.instances:
         fmu = Path(instance.fmu)
@@ -175,7 +176,7 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
             unit = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
             if kind == "Real" and unit:
                 typed.set("unit", unit)
-                units[unit] = unit_definitions.get(unit)
+                _declare_unit(units, defined_by, unit, unit_definitions.get(unit), fmu.name)
             kinds[instance.name][v.name] = kind
         sets = [(parameter_set, instance.start_values)] + [
             (set_name, per_instance[instance.name]) for set_name, per_instance in (more_parameter_sets or {}).items()
@@ -212,17 +213,9 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
             etree.SubElement(events, _q(MASTER, "EventHint"), variable=source)
     if units:
         units_node = etree.SubElement(root, _q(SSD, "Units"))
-        for unit, base in sorted(units.items()):
+        for unit, attributes in sorted(units.items()):
             unit_node = etree.SubElement(units_node, _q(SSC, "Unit"), name=unit)
-            base_node = etree.SubElement(unit_node, _q(SSC, "BaseUnit"))
-            for exponent in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
-                power = getattr(base, exponent, 0) if base is not None else 0
-                if power:
-                    base_node.set(exponent, str(int(power)))
-            for attribute, neutral in (("factor", 1.0), ("offset", 0.0)):
-                number = getattr(base, attribute, neutral) if base is not None else neutral
-                if number != neutral:
-                    base_node.set(attribute, _number(number))
+            etree.SubElement(unit_node, _q(SSC, "BaseUnit"), attributes)
     default = etree.SubElement(root, _q(SSD, "DefaultExperiment"), startTime=_number(experiment.start_time),
                                stopTime=_number(experiment.stop_time))
     annotations = etree.SubElement(default, _q(SSD, "Annotations"))
@@ -233,6 +226,37 @@ def system_structure(system: System, experiment: Experiment = Experiment(), name
     text = etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
     validate_ssd(text)
     return text, resources
+
+
+def _base_unit(base) -> dict[str, str]:
+    """The ssc:BaseUnit attributes of a modelDescription's BaseUnit (None: none declared): the exponents
+    that are not 0, factor and offset where they are not 1 and 0."""
+    attributes = {}
+    for exponent in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+        power = getattr(base, exponent, 0) if base is not None else 0
+        if power:
+            attributes[exponent] = str(int(power))
+    for attribute, neutral in (("factor", 1.0), ("offset", 0.0)):
+        number = getattr(base, attribute, neutral) if base is not None else neutral
+        if number != neutral:
+            attributes[attribute] = _number(number)
+    return attributes
+
+
+def _declare_unit(units: dict, defined_by: dict, unit: str, base, fmu_name: str) -> None:
+    """Add ``unit`` to the SSD's units; the SSD declares each unit once, so two FMUs defining it differently
+    are refused (an FMU that declares no definition of it takes the other's)."""
+    if base is None:
+        units.setdefault(unit, {})
+        return
+    attributes = _base_unit(base)
+    if unit in defined_by and units[unit] != attributes:
+        def shown(found):
+            return " ".join(f"{name}={value}" for name, value in found.items()) or "dimensionless"
+
+        raise SspError(f"unit {unit!r} is {shown(units[unit])} in {defined_by[unit]} but {shown(attributes)} in "
+                       f"{fmu_name}; an SSP declares each unit once")
+    units[unit], defined_by[unit] = attributes, fmu_name
 
 
 def _parameter_binding(bindings, set_name: str, start_values: dict, variables: dict, where: str) -> None:
