@@ -105,7 +105,17 @@ TESTS = {
                                     "tests/cosim/test_c_fmus.py", "tests/test_cosimulation.py"]),
     "harness/cosim/sweep.py": (["tests/cosim/test_sweep_specs.py"],
                                ["tests/cosim/test_sweep_specs.py", "tests/cosim/test_sweep.py"]),
-    "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"], []),
+    # the files of a run: their own tests, then the runs that write every FMI type and the engine's command
+    "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"],
+                                    ["tests/cosim/test_results_io.py", *(f"tests/cosim/{name}" for name in (
+                                        "test_master_fmi3_me.py::test_every_fmi3_type_is_set_connected_recorded_"
+                                        "and_written",
+                                        "test_master_fmi3_me.py::test_the_cli_runs_a_model_exchange_fmu_beside_a_"
+                                        "co_simulation_one",
+                                        "test_c_fmus.py::test_every_fmi_type_is_set_connected_recorded_and_"
+                                        "written",
+                                        "test_cli_generic.py::test_the_engines_own_command_runs_any_system_and_"
+                                        "has_none_built_in"))]),
     "harness/cosim/events.py": (["tests/cosim/test_master_events.py"],
                                 ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py"]),
     "harness/cosim/variables.py": (["tests/cosim/test_variables.py"],

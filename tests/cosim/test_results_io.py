@@ -289,6 +289,24 @@ def test_the_units_sidecar_holds_every_columns_declared_unit_and_type(run, built
     assert read_csv(csv_path).dtype.names[0] == "time"  # the sidecar keeps the CSV readable
 
 
+def test_a_unit_given_by_the_declared_type_is_the_columns_unit(built_fmus, tmp_path):
+    """FMI 2.0: a Real without a unit of its own takes its declaredType's (here Fc, made a "Force")."""
+    plant = tmp_path / "ContactPlant.fmu"
+    with zipfile.ZipFile(built_fmus["ContactPlant"]) as source, zipfile.ZipFile(plant, "w") as copy:
+        for name in source.namelist():
+            data = source.read(name)
+            if name == "modelDescription.xml":
+                typed = b'<TypeDefinitions><SimpleType name="Force"><Real unit="N"/></SimpleType></TypeDefinitions>'
+                fc = data.index(b'name="Fc"')
+                assert b"</UnitDefinitions>" in data and data.index(b'<Real unit="N"/>', fc) < data.index(b"</", fc)
+                data = data[:fc] + data[fc:].replace(b'<Real unit="N"/>', b'<Real declaredType="Force"/>', 1)
+                data = data.replace(b"</UnitDefinitions>", b"</UnitDefinitions>" + typed, 1)
+            copy.writestr(name, data)
+    values = np.zeros(2, dtype=[("time", float), ("plant.Fc", float), ("plant.x1", float)])
+    assert results_io.column_units(values, System([Instance("plant", plant)])) == {
+        "time": "s", "plant.Fc": "N", "plant.x1": "m"}
+
+
 # --- the stats JSON ---------------------------------------------------------------------------------------
 
 
@@ -319,6 +337,36 @@ def test_the_stats_json_of_a_real_run_validates_and_says_what_ran(run, built_fmu
     assert software["fmpy"] == metadata.version("fmpy") and software["pythonfmu"] == metadata.version("pythonfmu")
     assert software["numpy"] == np.__version__ and software["python"] == platform.python_version()
     assert software["approach-and-touch-fmu"] == "0.1.0"
+
+
+def test_fmu_info_reads_the_model_description_when_not_given_one(built_fmus):
+    fmu = built_fmus["ContactPlant"]
+    info = results_io.fmu_info("plant", fmu)
+    root = xml_root(fmu)
+    assert info["error"] is None and info["guid"] == root.get("guid") and info["fmi_version"] == "2.0"
+    assert info["model_identifier"] == root.find("CoSimulation").get("modelIdentifier")
+    assert info["interface"] == "CoSimulation" and info["model_name"] == root.get("modelName")
+
+
+def pyproject_version() -> str:
+    text = (ROOT / "pyproject.toml").read_text()
+    return next(line.split('"')[1] for line in text.splitlines() if line.startswith("version"))
+
+
+@pytest.mark.parametrize(("installed", "expected"), [("9.9.9", "9.9.9"), (None, "pyproject")])
+def test_the_project_version_is_the_installed_one_else_the_checkouts(monkeypatch, installed, expected):
+    """Installed, the distribution's version counts; in a checkout that is not installed, pyproject.toml's."""
+    real = metadata.version
+
+    def version(name):
+        if name != results_io.PROJECT:
+            return real(name)
+        if installed is None:
+            raise metadata.PackageNotFoundError(name)
+        return installed
+
+    monkeypatch.setattr(results_io.metadata, "version", version)
+    assert results_io.project_version() == (pyproject_version() if expected == "pyproject" else expected)
 
 
 def test_the_stats_json_counts_events_and_final_values(run):
@@ -362,6 +410,9 @@ def test_a_failed_run_gets_stats_that_say_so(built_fmus, tmp_path):
     nothing = results_io.stats_dict(None, master, 0.0, 1.0, error="could not load")
     jsonschema.validate(nothing, STATS_SCHEMA)
     assert nothing["error"] == "could not load" and nothing["counts"]["rows"] == 0 and nothing["final_time"] is None
+    assert nothing["counts"] == {"do_step_calls": {}, "do_step_calls_total": 0, "rollbacks": 0, "location_trials": 0,
+                                 "communication_steps": 0, "derivative_calls": {}, "state_events": 0,
+                                 "time_events": 0, "rows": 0}
     with pytest.raises(ValueError, match="error must say why"):
         results_io.stats_dict(None, master, 0.0, 1.0)
 
