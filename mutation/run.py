@@ -116,6 +116,10 @@ TESTS = {
                                         "written",
                                         "test_cli_generic.py::test_the_engines_own_command_runs_any_system_and_"
                                         "has_none_built_in"))]),
+    # the tube and event-time comparison: its own tests (beside the references'), then the FMUs against them
+    "harness/cosim/compare.py": (["tests/cosim/test_compare.py", "tests/test_reference.py"],
+                                 ["tests/cosim/test_compare.py", "tests/test_reference.py",
+                                  "tests/test_against_reference.py"]),
     "harness/cosim/events.py": (["tests/cosim/test_master_events.py"],
                                 ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py"]),
     "harness/cosim/variables.py": (["tests/cosim/test_variables.py"],
