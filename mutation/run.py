@@ -120,6 +120,11 @@ TESTS = {
     "harness/cosim/compare.py": (["tests/cosim/test_compare.py", "tests/test_reference.py"],
                                  ["tests/cosim/test_compare.py", "tests/test_reference.py",
                                   "tests/test_against_reference.py"]),
+    # the generic figure: its own tests, then the command that draws it
+    "harness/cosim/plots.py": (["tests/cosim/test_plots.py", "tests/cosim/test_messages.py", "-k", "figure"],
+                               ["tests/cosim/test_plots.py", "tests/cosim/test_messages.py",
+                                "tests/cosim/test_cli_generic.py::test_output_variables_select_the_columns_of_the_"
+                                "csv_and_the_figure"]),
     "harness/cosim/events.py": (["tests/cosim/test_master_events.py"],
                                 ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py"]),
     "harness/cosim/variables.py": (["tests/cosim/test_variables.py"],
