@@ -97,7 +97,9 @@ TESTS = {
     "harness/cosim/ssp.py": (["tests/test_ssp.py"],
                              ["tests/test_ssp.py", "tests/test_hardening.py", "tests/cosim/test_experiment.py",
                               "tests/cosim/test_cli_generic.py", "tests/cosim/test_sweep_specs.py",
-                              "tests/cosim/test_sweep_generic.py", "tests/cosim/test_messages.py", "-k", "ssp"]),
+                              "tests/cosim/test_sweep_generic.py", "tests/cosim/test_messages.py", "-k",
+                              "ssp or component_name or xml or annotation_attribute or level_and_direction or "
+                              "experiment_and_parameter or expands_1000_fold or long_names"]),
     "harness/cosim/fmu_cache.py": (["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py", "-k",
                                     "not 2000_scenarios"],  # 38 s of the 45
                                    ["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py",

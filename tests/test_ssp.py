@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import shutil
 import zipfile
 from dataclasses import replace
 
@@ -15,6 +16,7 @@ import build_fmu
 from harness import scenario_ssp
 from harness.__main__ import main
 from harness.cosim import ssp
+from harness.cosim.archive import Limits
 from harness.cosim.master import Connection, EventIndicator, Master, ParameterBinding
 from harness.design import design
 from harness.scenario import CONTROLLER_FMU, PLANT_FMU, approach_and_touch_system
@@ -411,3 +413,24 @@ def test_a_unit_two_fmus_define_differently_is_refused(tmp_path):
                                            r"kg=1 m=1 s=-2 in BangBangController.fmu; an SSP declares each unit once"):
         ssp.write_ssp(tmp_path / "s.ssp", system_with_plant(plant))
     assert not (tmp_path / "s.ssp").exists()
+
+
+def test_a_broken_inline_parameter_set_is_named_by_its_place_and_name():
+    text = ssd_of(SHIPPED)
+    with pytest.raises(ssp.SspError, match=r"inline ssv:ParameterSet 1 \('strategy4', line \d+\)"):
+        ssp.validate_ssd(text.replace(b'ssv:ParameterSet version="1.0"', b"ssv:ParameterSet", 1))
+
+
+def test_a_component_name_of_200_bytes_is_allowed_and_one_of_201_is_not():
+    assert ssp.check_component_name("a" * 200) == "a" * 200
+    with pytest.raises(ssp.SspError, match="is 201 bytes long"):
+        ssp.check_component_name("a" * 201)
+
+
+def test_a_refused_read_of_a_file_whose_temporary_folder_is_gone_says_why(tmp_path, monkeypatch):
+    monkeypatch.setattr(ssp, "_extracted", {})
+    folder = ssp.load_ssp(SHIPPED).folder
+    shutil.rmtree(folder)  # e.g. a cleaner of /tmp
+    with pytest.raises(ssp.SspError, match="above the limit"):
+        ssp.load_ssp(SHIPPED, limits=Limits(member_bytes=1000))
+    assert ssp.load_ssp(SHIPPED).system.instances[0].fmu.is_file()  # extracted again
