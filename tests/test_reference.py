@@ -335,3 +335,17 @@ def test_event_times_missing_extra_and_off():
     problems = compare_event_times(off, expected, 1e-9)
     assert len(problems) == 1 and "beyond tolerance" in problems[0] and "+1.000e-08" in problems[0]
     assert compare_event_times([], expected, 1e-9) == [f"missing event at t = {t:.12g} s" for t in expected]
+
+
+# ---- refused inputs (from the mutation round) ---------------------------------------------------
+
+
+def test_a_plant_without_damping_is_refused_by_the_parameter_check():
+    with pytest.raises(ValueError, match=r"needs m > 0, k > 0 and c > 0"):
+        ref.Plant(M, K, 0.0, 0.1)
+
+
+@pytest.mark.parametrize(("levels", "switch_times"), [([10.0, -10.0, 0.0], [0.2]), ([10.0, -10.0, 0.0], [0.4, 0.2])])
+def test_a_schedule_whose_levels_and_switch_times_do_not_fit_is_refused(levels, switch_times):
+    with pytest.raises(ValueError, match=r"len\(levels\) == len\(switch_times\) \+ 1 and sorted switch times"):
+        ref.simulate(ref.Plant(M, K, C, 0.1), 0.0, 0.0, 1.0, levels, switch_times, 1.0)
