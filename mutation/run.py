@@ -102,7 +102,13 @@ TESTS = {
                            ["tests/test_sweep_outcomes.py", "tests/cosim/test_sweep.py"]),
     "harness/cosim/archive.py": (["tests/cosim/test_archive.py"],
                                  ["tests/cosim/test_archive.py", "tests/test_hardening.py"]),
-    "harness/cosim/ssp.py": (["tests/test_ssp.py"], ["tests/test_ssp.py", "tests/test_hardening.py"]),
+    # the SSP reader and writer: their own tests, then every test that names an SSP (the command lines too)
+    "harness/cosim/ssp.py": (["tests/test_ssp.py"],
+                             ["tests/test_ssp.py", "tests/test_hardening.py", "tests/cosim/test_experiment.py",
+                              "tests/cosim/test_cli_generic.py", "tests/cosim/test_sweep_specs.py",
+                              "tests/cosim/test_sweep_generic.py", "tests/cosim/test_messages.py", "-k",
+                              "ssp or component_name or xml or annotation_attribute or level_and_direction or "
+                              "experiment_and_parameter or expands_1000_fold or long_names"]),
     "harness/cosim/fmu_cache.py": (["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py", "-k",
                                     "not 2000_scenarios"],  # 38 s of the 45
                                    ["tests/cosim/test_reuse.py", "tests/cosim/test_pythonfmu_refcount.py",
@@ -123,6 +129,29 @@ TESTS = {
                                          "hand_made or types_follow or without_events"],
                                         ["tests/cosim/test_sweep_generic.py"]),
     "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"], []),
+
+    "harness/cosim/sweep.py": (["tests/cosim/test_sweep_specs.py"],
+                               ["tests/cosim/test_sweep_specs.py", "tests/cosim/test_sweep.py"]),
+    # the files of a run: their own tests, then the runs that write every FMI type and the engine's command
+    "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"],
+                                    ["tests/cosim/test_results_io.py", *(f"tests/cosim/{name}" for name in (
+                                        "test_master_fmi3_me.py::test_every_fmi3_type_is_set_connected_recorded_"
+                                        "and_written",
+                                        "test_master_fmi3_me.py::test_the_cli_runs_a_model_exchange_fmu_beside_a_"
+                                        "co_simulation_one",
+                                        "test_c_fmus.py::test_every_fmi_type_is_set_connected_recorded_and_"
+                                        "written",
+                                        "test_cli_generic.py::test_the_engines_own_command_runs_any_system_and_"
+                                        "has_none_built_in"))]),
+    # the tube and event-time comparison: its own tests (beside the references'), then the FMUs against them
+    "harness/cosim/compare.py": (["tests/cosim/test_compare.py", "tests/test_reference.py"],
+                                 ["tests/cosim/test_compare.py", "tests/test_reference.py",
+                                  "tests/test_against_reference.py"]),
+    # the generic figure: its own tests, then the command that draws it
+    "harness/cosim/plots.py": (["tests/cosim/test_plots.py", "tests/cosim/test_messages.py", "-k", "figure"],
+                               ["tests/cosim/test_plots.py", "tests/cosim/test_messages.py",
+                                "tests/cosim/test_cli_generic.py::test_output_variables_select_the_columns_of_the_"
+                                "csv_and_the_figure"]),
     "harness/cosim/events.py": (["tests/cosim/test_master_events.py"],
                                 ["tests/cosim/test_master_events.py", "tests/cosim/test_c_fmus.py"]),
     "harness/cosim/variables.py": (["tests/cosim/test_variables.py"],
