@@ -128,10 +128,6 @@ TESTS = {
     "harness/cosim/sweep_outcomes.py": (["tests/cosim/test_sweep_generic.py", "-k",
                                          "hand_made or types_follow or without_events"],
                                         ["tests/cosim/test_sweep_generic.py"]),
-    "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"], []),
-
-    "harness/cosim/sweep.py": (["tests/cosim/test_sweep_specs.py"],
-                               ["tests/cosim/test_sweep_specs.py", "tests/cosim/test_sweep.py"]),
     # the files of a run: their own tests, then the runs that write every FMI type and the engine's command
     "harness/cosim/results_io.py": (["tests/cosim/test_results_io.py"],
                                     ["tests/cosim/test_results_io.py", *(f"tests/cosim/{name}" for name in (
