@@ -677,3 +677,38 @@ def test_an_indicator_that_rests_at_zero_and_then_leaves_it_has_an_event_at_each
     events = Master(system, step=0.1, tolerance=1e-10).simulate(0.0, 0.5).statistics.events
     assert [(e.direction, e.kind) for e in events] == [(1, "state"), (1, "state")]
     assert [e.time for e in events] == pytest.approx([0.25, 0.27], abs=1e-10)
+
+
+# --- stopping a run from outside ----------------------------------------------------------------------------
+
+
+def test_a_stop_requested_during_a_run_stops_it_between_fmu_calls_with_the_rows_so_far(c_fmus):
+    """request_stop from the progress hook (as a signal handler or another thread would call it) at t = 0.3:
+    the run stops at the next point between FMU calls, says why and where, and keeps its rows; the same master
+    then runs again to the end."""
+    system = System([Instance("ramp", c_fmus["Ramp"])])
+    master = Master(system, step=0.1)
+    master.progress = lambda t: master.request_stop("the test") if t >= 0.3 - 1e-12 else None
+    with pytest.raises(MasterError, match=r"^stopped by the test; stopped at t = 0\.30000000000000004 s$") as caught:
+        master.simulate(0.0, 1.0)
+    assert list(caught.value.result.values["time"]) == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    master.progress = None
+    assert master.simulate(0.0, 1.0).values["time"][-1] == 1.0
+
+
+def test_a_stop_requested_between_runs_stops_the_next_run_at_once(c_fmus):
+    master = Master(System([Instance("ramp", c_fmus["Ramp"])]), step=0.1)
+    master.request_stop("an early request")
+    with pytest.raises(MasterError, match=r"^stopped by an early request; stopped at t = 0\.0 s$") as caught:
+        master.simulate(0.0, 1.0)
+    assert list(caught.value.result.values["time"]) == [0.0]
+    assert master.simulate(0.0, 0.5).values["time"][-1] == 0.5  # one request stops one run
+
+
+def test_the_timeout_of_a_finished_run_does_not_stop_the_next_one(c_fmus):
+    """A run that ends well within its timeout of 0.3 s; 0.4 s later the same master runs again: its timer
+    was cancelled with the run, so the second run is not stopped on arrival."""
+    master = Master(System([Instance("ramp", c_fmus["Ramp"])]), step=0.1, timeout=0.3)
+    assert master.simulate(0.0, 1.0).values["time"][-1] == 1.0
+    time.sleep(0.4)
+    assert master.simulate(0.0, 1.0).values["time"][-1] == 1.0
