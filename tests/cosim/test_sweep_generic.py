@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -116,6 +117,8 @@ def test_a_sweep_of_one_fmu_with_the_outcomes_named(c_fmus, tmp_path):
     assert lines[0].startswith(f"wrote {table} (2 scenarios, 2 run now, ")
     assert lines[2] == "2 scenarios (ball.e from 0.5 to 0.8); 2 ok, 0 failed."
     assert lines[4].startswith("max(ball.v): from ") and " m/s at ball.e = 0.5 to " in lines[4]
+    assert re.fullmatch(r"max\(ball\.v\): from [0-9.]{3,7} m/s at ball\.e = 0\.5 to [0-9.]{3,7} m/s at ball\.e = "
+                        r"0\.8\.", lines[4]), lines[4]  # six significant digits
     assert "start 0.0 s, stop 3.0 s and h = 0.01 s from ball's DefaultExperiment" in done.stderr
 
 
@@ -140,6 +143,7 @@ def test_a_sweep_of_an_ssp(c_fmus, tmp_path):
     (["--vary", "e", "0.5", "--outcome", "final:hh"], "(close: ball.h)"),
     (["--vary", "ee", "0.5"], "cannot vary"),
     (["--vary", "e", "0.5", "--outcome", "final:h", "--outcome", "final:ball.h"], "final(ball.h) is given twice"),
+    (["--outcome", "final:h"], "nothing varies: give --vary, --vary-rel or --sample (e.g. --vary plant.k 90:110:41)"),
 ])
 def test_bad_outcomes_and_names_are_usage_errors(c_fmus, tmp_path, args, needle):
     done = run("--fmu", f"ball={c_fmus['BouncingBall']}", *args, "--output", str(tmp_path / "t.csv"), cwd=tmp_path)
@@ -161,3 +165,12 @@ def test_a_sweeps_connections_are_checked_before_it_runs(tmp_path):
     assert allowed.returncode == 0, allowed.stderr
     assert ("warning: connection plant.x1 -> controller.Fc: units differ, plant.x1 is in m and controller.Fc in N "
             "(nothing is converted)") in allowed.stderr.splitlines()
+
+
+def test_a_random_sweep_takes_64_samples_unless_told(c_fmus, tmp_path):
+    table = tmp_path / "random.csv"
+    done = run("--fmu", f"ball={c_fmus['BouncingBall']}", "--sample", "e", "0.5:0.8", "--stop-time", "0.1",
+               "--outcome", "final:h", "--no-map", "--output", str(table), cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    values = [float(row["ball.e"]) for row in read(table)]
+    assert len(values) == 64 and all(0.5 <= e <= 0.8 for e in values) and len(set(values)) == 64
