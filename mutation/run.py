@@ -175,7 +175,11 @@ TESTS = {
     "harness/cosim/progress.py": (["tests/cosim/test_progress.py", "-k", "not terminal_only"],
                                   ["tests/cosim/test_progress.py"]),
     "harness/cosim/exit_guard.py": (["tests/test_exit.py"], []),
-    "harness/cosim/watchdog.py": (HANGS, ["tests/test_hardening.py", "tests/cosim/test_progress.py"]),
+    "harness/cosim/watchdog.py": ([*HANGS, *(f"tests/cosim/test_master_edges.py::{name}" for name in (
+        "test_a_stop_requested_during_a_run_stops_it_between_fmu_calls_with_the_rows_so_far",
+        "test_a_stop_requested_between_runs_stops_the_next_run_at_once",
+        "test_the_timeout_of_a_finished_run_does_not_stop_the_next_one"))],
+        ["tests/test_hardening.py", "tests/cosim/test_progress.py"]),
     "harness/cosim/instances/model_exchange.py": (ME_FAST, ME),
     "harness/cosim/instances/integrators.py": (ME_FAST, ME),
     "harness/cosim/instances/fmi2_access.py": (MASTER_FAST, MASTER),  # every FMI 2.0 read and write
