@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from harness import reference
@@ -54,11 +55,8 @@ def test_dip_minimum_of_the_elastic_contact(x2, v, Q, expected):
 def test_dip_minimum_of_the_damped_contact_against_the_reference_closed_form():
     plant = reference.Plant(1.0, 100.0, 2.0, 0.1)  # independent of fmu_src
     x2, v, Q = 0.01, -0.8, 3.0  # Fc = -1 - 1.6 < 0 and falling
-    times = [i * 1e-5 for i in range(40_000)]
-    x2s, xds, _ = plant.contact(x2, -v, Q, __import__("numpy").array(times))
-    forces = plant.contact_force(x2s, xds)
-    first_rise = next(i for i in range(1, len(times)) if forces[i] > forces[i - 1])
-    assert me.dip_minimum(touching(x2, v), Q, PAPER) == pytest.approx(min(forces[:first_rise]), abs=1e-7)
+    bottom = _reference_dip_bottom(plant, x2, v, Q, np.arange(40_000) * 1e-5)
+    assert me.dip_minimum(touching(x2, v), Q, PAPER) == pytest.approx(bottom, abs=1e-7)
 
 
 def test_lift_off_puts_the_bumper_where_fc_is_zero_and_the_gap_just_open():
@@ -121,15 +119,16 @@ def test_the_controller_latches_contact_once_and_its_indicator_turns_positive_ex
     assert contact.contact_indicator(0.2, -3.0, 0.5) == 1.0  # latched: no more events
 
 
-def _dense_minimum(force, t_end, samples=200_000):
-    """The smallest value of ``force(t)`` on [0, t_end] before it first rises, by dense sampling."""
-    previous = force(0.0)
-    for i in range(1, samples + 1):
-        value = force(t_end * i / samples)
-        if value > previous:
-            return previous
-        previous = value
-    return previous
+def _bottom_before_the_first_rise(forces) -> float:
+    """The smallest of densely sampled forces before they first rise: the dip's bottom."""
+    first_rise = next((i for i in range(1, len(forces)) if forces[i] > forces[i - 1]), len(forces))
+    return min(forces[:first_rise])
+
+
+def _reference_dip_bottom(plant, x2, v, Q, times) -> float:
+    """The bottom of the dip ahead in contact, from the reference's closed form sampled at ``times``."""
+    x2s, xds, _ = plant.contact(x2, -v, Q, times)
+    return _bottom_before_the_first_rise(plant.contact_force(x2s, xds))
 
 
 def test_dip_minimum_of_a_slow_plant_whose_period_is_longer_than_2_pi_seconds():
@@ -137,11 +136,8 @@ def test_dip_minimum_of_a_slow_plant_whose_period_is_longer_than_2_pi_seconds():
     params = physics.PlantParameters(m=1.0, k=1.0, c=0.1, delta=0.1, force_tolerance=1e-6)
     plant = reference.Plant(1.0, 1.0, 0.1, 0.1)  # independent of fmu_src
     x2, v, Q = 0.01, -0.8, 0.3
-    times = __import__("numpy").linspace(0.0, 4.0, 400_001)
-    x2s, xds, _ = plant.contact(x2, -v, Q, times)
-    forces = plant.contact_force(x2s, xds)
-    first_rise = next(i for i in range(1, len(times)) if forces[i] > forces[i - 1])
-    assert me.dip_minimum(touching(x2, v, params), Q, params) == pytest.approx(min(forces[:first_rise]), abs=1e-8)
+    bottom = _reference_dip_bottom(plant, x2, v, Q, np.linspace(0.0, 4.0, 400_001))
+    assert me.dip_minimum(touching(x2, v, params), Q, params) == pytest.approx(bottom, abs=1e-8)
 
 
 def test_dip_minimum_of_a_critically_damped_plant():
@@ -156,4 +152,5 @@ def test_dip_minimum_of_a_critically_damped_plant():
         return Q + math.exp(-t) * (w0 + (dw0 + w0) * t)
 
     assert dw0 < 0.0  # falling
-    assert me.dip_minimum(touching(x2, v, params), Q, params) == pytest.approx(_dense_minimum(force, 10.0), abs=1e-9)
+    bottom = _bottom_before_the_first_rise([force(t) for t in np.linspace(0.0, 10.0, 200_001)])
+    assert me.dip_minimum(touching(x2, v, params), Q, params) == pytest.approx(bottom, abs=1e-9)
