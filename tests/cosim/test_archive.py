@@ -22,6 +22,20 @@ def make_zip(path, members, compression=zipfile.ZIP_DEFLATED):
     return path
 
 
+class EndlessMember:
+    """An archive member whose reader never ends (as ``zipfile.ZipFile.open`` returns it): whatever size is
+    asked, that many zero bytes."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+    def read(self, n):
+        return bytes(n)
+
+
 def test_a_plain_archive_is_extracted(tmp_path):
     archive = make_zip(tmp_path / "a.zip", [("modelDescription.xml", b"<x/>"), ("binaries/", b""),
                                              ("resources/./deep//f.txt", b"hello")])
@@ -122,20 +136,7 @@ def test_a_header_that_lies_about_the_size_does_not_get_past_the_limit(tmp_path,
     assert not (tmp_path / "out" / "big.bin").exists()  # the partial file is removed
 
     # If the reader ever produced more than the header said, the chunked count stops it at the limit.
-    class Endless:
-        def __init__(self, *args):
-            pass
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            return False
-
-        def read(self, n):
-            return bytes(n)
-
-    monkeypatch.setattr(zipfile.ZipFile, "open", lambda self, info: Endless())
+    monkeypatch.setattr(zipfile.ZipFile, "open", lambda self, info: EndlessMember())
     monkeypatch.setattr(harness.cosim.archive, "CHUNK", 1 << 16)
     with pytest.raises(ArchiveError, match="'big.bin': 1048576 bytes uncompressed, above the limit of "
                                            "1000000 bytes per member"):
@@ -406,17 +407,7 @@ def test_reading_more_than_the_total_is_stopped_while_reading(tmp_path, monkeypa
 
     archive = make_zip(tmp_path / "liar.zip", [("big.bin", bytes(100))])
 
-    class Endless:
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            return False
-
-        def read(self, n):
-            return bytes(n)
-
-    monkeypatch.setattr(zipfile.ZipFile, "open", lambda self, info: Endless())
+    monkeypatch.setattr(zipfile.ZipFile, "open", lambda self, info: EndlessMember())
     monkeypatch.setattr(harness.cosim.archive, "CHUNK", 1000)
     limits = Limits(total_bytes=5000, ratio=1e9)
     with pytest.raises(ArchiveError, match=r"liar.zip: member 'big.bin': reading it passes the limit of 5000 bytes "
